@@ -20,4 +20,6 @@ PYBIND11_MODULE(_core, m) {
   cdhssrl::bind::register_sim(sim);
   auto envs = m.def_submodule("envs", "Native per-step environment work (EnvCore, BatchEnvCore)");
   cdhssrl::bind::register_env_core(envs);
+  auto safety = m.def_submodule("safety", "Safety constraint rows and contact prediction");
+  cdhssrl::bind::register_safety(safety);
 }

@@ -89,5 +89,6 @@ void register_ompl(py::module_& m);
 void register_sensors(py::module_& m);
 void register_sim(py::module_& m);
 void register_env_core(py::module_& m);
+void register_safety(py::module_& m);
 
 }  // namespace cdhssrl::bind

@@ -107,6 +107,9 @@ def _task_for(opts: WorldOptions, episode: int) -> str:
     return "land_nav" if opts.benchmark == "land" else "water_nav"
 
 
+_WORLD_ATTEMPTS = 8
+
+
 @lru_cache(maxsize=16)
 def episode_spec(opts: WorldOptions, episode: int) -> EpisodeSpec:
     """Builds (and caches) the specification of an episode id."""
@@ -126,38 +129,50 @@ def episode_spec(opts: WorldOptions, episode: int) -> EpisodeSpec:
     extra: dict[str, Any] = {}
     if opts.obstacle_density is not None:
         extra["rock_density"] = float(opts.obstacle_density)
-    if opts.benchmark == "crossdomain" and opts.world == "sandisland":
-        from ..datasets import sandisland
+    # A few generated worlds admit no task of the kind asked (e.g. a coast whose piers cut
+    # the water off); those ids redraw the world from a seed derived from (seed, attempt),
+    # deterministically, so every id has an episode. Attempt 0 is the plain world seed.
+    base_seed = seed
+    for attempt in range(_WORLD_ATTEMPTS):
+        seed = base_seed if attempt == 0 else int(np.random.SeedSequence([base_seed, attempt]).generate_state(1)[0])
+        if opts.benchmark == "crossdomain" and opts.world == "sandisland":
+            from ..datasets import sandisland
 
-        scene = scenarios.Scene.from_terrain(sandisland.load(), name="Sand Island", kind="sandisland")
-        max_d = 60.0
-        min_d = 25.0
-    else:
-        if opts.benchmark == "crossdomain":
-            kinds = TASK_KINDS[task]
-            kind = kinds[(episode // 3) % len(kinds)]
-        elif opts.waterscenes_root is not None:
-            kind = "waterscenes"
+            scene = scenarios.Scene.from_terrain(sandisland.load(), name="Sand Island", kind="sandisland")
+            max_d = 60.0
+            min_d = 25.0
         else:
-            kind = "coast"
-            # Water-surface scenes: open water with rocks (buoys), piers and a shore.
-            extra.setdefault("rock_density", 0.01)
-            extra.setdefault("piers", 3)
-            extra.setdefault("shore_position", 0.25)
-        if kind == "waterscenes":
-            from .dataset_worlds import waterscenes_frames, waterscenes_scene
+            if opts.benchmark == "crossdomain":
+                kinds = TASK_KINDS[task]
+                kind = kinds[(episode // 3) % len(kinds)]
+            elif opts.waterscenes_root is not None:
+                kind = "waterscenes"
+            else:
+                kind = "coast"
+                # Water-surface scenes: open water with rocks (buoys), piers and a shore.
+                extra.setdefault("rock_density", 0.01)
+                extra.setdefault("piers", 3)
+                extra.setdefault("shore_position", 0.25)
+            if kind == "waterscenes":
+                from .dataset_worlds import waterscenes_frames, waterscenes_scene
 
-            frames = waterscenes_frames(opts.waterscenes_root)
-            scene = waterscenes_scene(opts.waterscenes_root, frames[episode % len(frames)], opts.resolution)
-        else:
-            scene = scenarios.generate(kind, size=opts.size, resolution=opts.resolution, seed=seed % (2**31),
-                                       **extra)
-        min_d = None
-        max_d = None
-    cm = build_cost_map(scene.terrain)
-    _wall_off_border(cm)
-    t = scenarios.sample_task(scene, task, seed=seed % (2**31), costmap=cm, min_distance=min_d,
-                              max_distance=max_d, max_tries=200, clearance=START_CLEARANCE)
+                frames = waterscenes_frames(opts.waterscenes_root)
+                scene = waterscenes_scene(opts.waterscenes_root, frames[episode % len(frames)], opts.resolution)
+            else:
+                scene = scenarios.generate(kind, size=opts.size, resolution=opts.resolution, seed=seed % (2**31),
+                                           **extra)
+            min_d = None
+            max_d = None
+        cm = build_cost_map(scene.terrain)
+        _wall_off_border(cm)
+        try:
+            t = scenarios.sample_task(scene, task, seed=seed % (2**31), costmap=cm, min_distance=min_d,
+                                      max_distance=max_d, max_tries=200, clearance=START_CLEARANCE)
+        except ValueError:
+            if attempt == _WORLD_ATTEMPTS - 1:
+                raise
+            continue
+        break
     vessels: list[Any] = []
     if opts.benchmark == "dynamic_water" and opts.vessels > 0:
         if opts.mvtd_root is not None:

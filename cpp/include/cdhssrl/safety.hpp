@@ -1,0 +1,157 @@
+#pragma once
+/// @file safety.hpp
+/// @brief Safety constraint rows A a <= b on the normalised command a = (v, omega) and
+/// the analytic contact prediction behind the risk model (docs/architecture.md,
+/// "Safety"). The projection itself (OSQP) runs in Python (cdhssrl.safety).
+///
+/// Every row is a control-barrier condition linearised at the current state, except the
+/// stability limits and the give-way rule, which are plain half-planes:
+///  - obstacle / shore / grounding / boundary: for a hazard (an obstacle cell, a no-go
+///    shore or shallows cell, the map edge) the pair of nearest points c (on the hull
+///    rectangle) and q (on the hazard), their distance d and unit normal n from c to q.
+///    The hull point c is the look-ahead point of BarrierNet's unicycle barrier
+///    generalised to the hull: for a hazard ahead it is on the bow, l = L/2 ahead of the
+///    centre, so omega enters the row through the point's lateral velocity and the robot
+///    can steer away instead of only slowing down. With the command's body-frame
+///    velocity of c, (v - omega c_y, v_sway + omega c_x), the barrier condition
+///    d_dot >= -gamma h with h = d - margin - d_brake reads
+///        n_x v_s a_v + (n_y c_x - n_x c_y) w_s a_w <= gamma h + n . q_dot - n_y v_sway,
+///    (v_s, w_s the speeds a = 1 maps to in the current medium, q_dot the hazard's
+///    velocity), and d_brake = max(0, approach speed now)^2 / (2 a_brake) keeps the
+///    distance the robot needs to stop from its measured velocity (the command is a
+///    velocity reference the dynamics follow with a lag).
+///  - vessel: the same against a vessel's disc, with the vessel's velocity.
+///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
+///  - give_way: in water, a vessel on a collision course head-on or crossing from
+///    starboard forbids turning to port: a_w <= 0 (COLREGs rules 14 and 15).
+/// Hazards are clustered by bearing: one row per angular sector around the robot (the
+/// sector's nearest hazard of each kind).
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "cdhssrl/dynamics.hpp"
+#include "cdhssrl/env_core.hpp"
+
+namespace cdhssrl {
+
+/// @brief Kind of a constraint row (codes shared with cdhssrl.safety.KINDS).
+enum class ConstraintKind : std::uint8_t {
+  Obstacle = 0, Vessel = 1, Shore = 2, Grounding = 3, Stability = 4, GiveWay = 5, Boundary = 6, Box = 7
+};
+
+/// @brief Human-readable name of a constraint kind.
+const char* constraint_kind_name(ConstraintKind k);
+
+/// @brief Settings of the constraint builder (defaults in docs/architecture.md, "Safety").
+struct SafetyParams {
+  double gamma = 1.0;            ///< class-K gain (1/s); <= a_max / v_max keeps rows feasible under the rate limit
+  double margin = 0.12;          ///< clearance kept beyond contact (m): the collision test's cell-square slack at 0.5 m cells
+  double sense_range = 3.0;      ///< hazards within this distance of the hull make rows (m)
+  int sectors = 8;               ///< bearing sectors for clustering hazards (one row per sector and kind)
+  double brake_ground = 1.0;     ///< deceleration assumed for the braking distance on the ground (m/s^2)
+  double brake_water = 0.3;      ///< the same afloat (m/s^2): reverse paddling plus drag
+  int max_vessels = 4;           ///< nearest vessels that get a barrier row
+  double vessel_range = 12.0;    ///< vessels farther than this (hull to disc, m) get no row
+  // Shoreline stability.
+  double slope_start = 0.17453292519943295;  ///< speed limits start above this slope (rad, 10 deg)
+  double slope_full = 0.4363323129985824;    ///< and reach their minimum at this slope (rad, 25 deg)
+  double slope_speed_min = 0.3;  ///< |a_v| limit at slope_full and beyond
+  double slope_turn_min = 0.4;   ///< |a_w| limit at slope_full and beyond
+  double transition_speed = 0.7; ///< |a_v| limit in the transition zone
+  double transition_turn = 0.7;  ///< |a_w| limit in the transition zone
+  // Give-way rules (water only).
+  bool give_way = true;          ///< apply the give-way rule
+  double give_way_range = 15.0;  ///< vessels within this centre distance are considered (m)
+  double give_way_tcpa = 20.0;   ///< ... if the closest approach comes within this time (s)
+  double give_way_cpa = 3.0;     ///< ... and closer than this beyond both radii (m)
+  double head_on_angle = 0.39269908169872414;  ///< head-on: bearing and reciprocal course within this (rad, 22.5 deg)
+  // Box limits on the normalised command.
+  std::array<double, 2> lo = {-1.0, -1.0};  ///< lower bounds of (a_v, a_w)
+  std::array<double, 2> hi = {1.0, 1.0};    ///< upper bounds of (a_v, a_w)
+  // Contact prediction (risk features).
+  double horizon = 2.0;          ///< prediction horizon of predict_contact (s)
+  double predict_dt = 0.1;       ///< its time step (s)
+
+  /// @brief Throws std::invalid_argument naming the first bad field.
+  void validate() const;
+  /// @brief Upper bound on the rows one build can produce.
+  int max_rows() const { return 3 * sectors + max_vessels + 2 + 2 + 1; }
+};
+
+/// @brief The constraint rows of one state: A (m x 2, row-major), b (m), kind (m), and
+/// for each row the hazard distance d (m; NaN for rows without one).
+struct ConstraintSet {
+  std::vector<double> A;
+  std::vector<double> b;
+  std::vector<std::uint8_t> kind;
+  std::vector<double> distance;
+  std::array<double, 2> lo = {-1.0, -1.0};
+  std::array<double, 2> hi = {1.0, 1.0};
+  /// @brief Number of rows.
+  int size() const { return static_cast<int>(b.size()); }
+  /// @brief Removes every row.
+  void clear() { A.clear(); b.clear(); kind.clear(); distance.clear(); }
+  /// @brief Appends a row.
+  void add(double a0, double a1, double bb, ConstraintKind k, double d) {
+    A.push_back(a0); A.push_back(a1); b.push_back(bb); kind.push_back(static_cast<std::uint8_t>(k)); distance.push_back(d);
+  }
+};
+
+/// @brief Predicted first contacts of a command held over the horizon.
+struct ContactPrediction {
+  double t_collision = 0.0;  ///< time to the first obstacle, vessel or map-edge contact (s); +inf if none
+  double t_grounding = 0.0;  ///< time to the first no-go shore / shallows cell under the hull (s); +inf if none
+  double clearance = 0.0;    ///< smallest hull-to-hazard distance now (m), capped at sense_range
+};
+
+/// @brief Builds the rows for environments on one terrain.
+///
+/// The hazard grids are derived once from the terrain at construction: "shore" cells
+/// bear the robot on the ground (depth < float depth) with a slope at or above the
+/// material's climbable slope atan(mu - f_r) (the cost map's lethal slope); "grounding"
+/// cells are shallows (0 < depth < float depth) the robot cannot climb in a given mode,
+/// slope >= atan(mu eta_traction - f_r) (or mu eta_traction <= f_r). Obstacles come from
+/// the terrain's obstacle mask, vessels from the simulator. Thread safety: build() and
+/// predict() are const and may run concurrently.
+class SafetyConstraints {
+ public:
+  /// @brief A builder over a terrain for a robot.
+  SafetyConstraints(std::shared_ptr<const TerrainModel> model, const RobotParams& robot,
+                    const SafetyParams& params = SafetyParams());
+  /// @brief The rows for an environment's current state (its simulator must run on this terrain).
+  void build(const EnvCore& env, ConstraintSet& out) const;
+  /// @brief The rows for a given simulator state.
+  void build(const SimState& state, const VesselState* vessels, int n_vessels, int domain, ConstraintSet& out) const;
+  /// @brief First contacts of the command (a_v, a_w) held for the horizon from the env's state.
+  ContactPrediction predict(const EnvCore& env, double a_v, double a_w) const;
+  /// @brief The same from a simulator state.
+  ContactPrediction predict(const SimState& state, const VesselState* vessels, int n_vessels, double a_v,
+                            double a_w) const;
+  /// @brief Speeds (m/s, rad/s) that a = (1, 1) maps to for a state (afloat or on the ground).
+  std::array<double, 2> command_scale(const SimState& state) const;
+  /// @brief Steady swimming speed at full command in a mode (m/s).
+  double swim_speed(Mode m) const { return swim_speed_[static_cast<int>(m)]; }
+  /// @brief Hazard code of a cell: bit 0 shore, bits 1..3 grounding in water/transition/land mode.
+  std::uint8_t hazard(int iy, int ix) const { return hazard_(iy, ix); }
+  /// @brief Parameters.
+  const SafetyParams& params() const { return params_; }
+  /// @brief The terrain model.
+  const std::shared_ptr<const TerrainModel>& model() const { return model_; }
+
+ private:
+  struct Hit { double d; double cx, cy, qx, qy; };  // body-frame nearest points
+  void hull_cell_distance(double px, double py, double c, double s, double qx0, double qy0, double h,
+                          Hit& out) const;
+  int mode_for_hazards(const ModeState& m) const;
+
+  std::shared_ptr<const TerrainModel> model_;
+  RobotParams robot_;
+  SafetyParams params_;
+  GridU8 hazard_;
+  std::array<double, 3> swim_speed_{};
+};
+
+}  // namespace cdhssrl

@@ -1,0 +1,470 @@
+#include "cdhssrl/safety.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace cdhssrl {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kPi = 3.14159265358979323846;
+
+double wrap(double a) {
+  a = std::fmod(a + kPi, 2.0 * kPi);
+  if (a < 0.0) a += 2.0 * kPi;
+  return a - kPi;
+}
+
+void require(bool ok, const char* field, const std::string& what) {
+  if (!ok) throw std::invalid_argument(std::string("SafetyParams.") + field + ": " + what);
+}
+
+// Pseudo-angle in [0, 4) increasing with the bearing atan2(y, x) from +x, counter-
+// clockwise (the "diamond angle"): its quarter points are the true 0, 90, 180 and 270
+// deg and its eighths the diagonals, so 8 equal sectors of it are the eight octants.
+double diamond_angle(double x, double y) {
+  if (y >= 0.0) return x >= 0.0 ? (x + y > 0.0 ? y / (x + y) : 0.0) : 1.0 - x / (-x + y);
+  return x < 0.0 ? 2.0 - y / (-x - y) : 3.0 + x / (x - y);
+}
+
+double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+}  // namespace
+
+const char* constraint_kind_name(ConstraintKind k) {
+  switch (k) {
+    case ConstraintKind::Obstacle: return "obstacle";
+    case ConstraintKind::Vessel: return "vessel";
+    case ConstraintKind::Shore: return "shore";
+    case ConstraintKind::Grounding: return "grounding";
+    case ConstraintKind::Stability: return "stability";
+    case ConstraintKind::GiveWay: return "give_way";
+    case ConstraintKind::Boundary: return "boundary";
+    case ConstraintKind::Box: return "box";
+  }
+  return "unknown";
+}
+
+void SafetyParams::validate() const {
+  auto pos = [](double v) { return std::isfinite(v) && v > 0.0; };
+  auto nonneg = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  require(pos(gamma), "gamma", "must be finite and > 0");
+  require(nonneg(margin), "margin", "must be finite and >= 0");
+  require(pos(sense_range), "sense_range", "must be finite and > 0");
+  require(sectors >= 1 && sectors <= 64, "sectors", "must be in 1..64");
+  require(pos(brake_ground), "brake_ground", "must be finite and > 0");
+  require(pos(brake_water), "brake_water", "must be finite and > 0");
+  require(max_vessels >= 0 && max_vessels <= 64, "max_vessels", "must be in 0..64");
+  require(nonneg(vessel_range), "vessel_range", "must be finite and >= 0");
+  require(nonneg(slope_start) && slope_start < kPi / 2, "slope_start", "must be in [0, pi/2)");
+  require(std::isfinite(slope_full) && slope_full > slope_start && slope_full < kPi / 2, "slope_full",
+          "must exceed slope_start and be below pi/2");
+  require(std::isfinite(slope_speed_min) && slope_speed_min > 0.0 && slope_speed_min <= 1.0, "slope_speed_min",
+          "must be in (0, 1]");
+  require(std::isfinite(slope_turn_min) && slope_turn_min > 0.0 && slope_turn_min <= 1.0, "slope_turn_min",
+          "must be in (0, 1]");
+  require(std::isfinite(transition_speed) && transition_speed > 0.0 && transition_speed <= 1.0, "transition_speed",
+          "must be in (0, 1]");
+  require(std::isfinite(transition_turn) && transition_turn > 0.0 && transition_turn <= 1.0, "transition_turn",
+          "must be in (0, 1]");
+  require(nonneg(give_way_range), "give_way_range", "must be finite and >= 0");
+  require(pos(give_way_tcpa), "give_way_tcpa", "must be finite and > 0");
+  require(nonneg(give_way_cpa), "give_way_cpa", "must be finite and >= 0");
+  require(std::isfinite(head_on_angle) && head_on_angle > 0.0 && head_on_angle < kPi / 2, "head_on_angle",
+          "must be in (0, pi/2)");
+  for (int i = 0; i < 2; ++i) {
+    require(std::isfinite(lo[i]) && std::isfinite(hi[i]) && lo[i] <= hi[i] && lo[i] >= -1.0 && hi[i] <= 1.0,
+            i == 0 ? "lo/hi[0]" : "lo/hi[1]", "bounds must be finite, lo <= hi, within [-1, 1]");
+    require(lo[i] <= 0.0 && hi[i] >= 0.0, i == 0 ? "lo/hi[0]" : "lo/hi[1]",
+            "the box must contain 0 (the stop command)");
+  }
+  require(pos(horizon), "horizon", "must be finite and > 0");
+  require(pos(predict_dt) && predict_dt <= horizon, "predict_dt", "must be > 0 and <= horizon");
+}
+
+SafetyConstraints::SafetyConstraints(std::shared_ptr<const TerrainModel> model, const RobotParams& robot,
+                                     const SafetyParams& params)
+    : model_(std::move(model)), robot_(robot), params_(params) {
+  if (!model_) throw std::invalid_argument("model: expected a terrain model, got None");
+  robot_.validate();
+  params_.validate();
+  const Terrain& t = model_->terrain();
+  const GridGeometry& g = t.geometry();
+  const GridD slope = t.slope();
+  const double df = robot_.float_depth();
+  const GridU8& mats = t.materials();
+  hazard_ = GridU8::Zero(g.ny, g.nx);
+  for (int iy = 0; iy < g.ny; ++iy) {
+    for (int ix = 0; ix < g.nx; ++ix) {
+      const double depth = t.depth_at(iy, ix);
+      if (depth >= df) continue;  // afloat: no ground hazard
+      const std::uint8_t m = mats(iy, ix);
+      const double mu = model_->friction(m), fr = model_->rolling(m);
+      const double theta = slope(iy, ix);
+      std::uint8_t code = 0;
+      if (theta >= std::atan(std::max(0.0, mu - fr))) code |= 1;  // the cost map's lethal slope
+      if (depth > 0.0) {
+        for (int k = 0; k < 3; ++k) {
+          const double margin = mu * robot_.modes[static_cast<size_t>(k)].traction_efficiency - fr;
+          if (margin <= 0.0 || theta >= std::atan(margin)) code |= static_cast<std::uint8_t>(2 << k);
+        }
+      }
+      hazard_(iy, ix) = code;
+    }
+  }
+  // Steady swimming speed at full command per mode: 2 T(V, u) = X_u u + X_uu u^2.
+  for (int k = 0; k < 3; ++k) {
+    const ModeConfig& mc = robot_.modes[static_cast<size_t>(k)];
+    const double V = std::min(robot_.track_speed_max, mc.speed_cap);
+    const double gain = mc.swim_efficiency * mc.force_gain;
+    double lo = 0.0, hi = V;
+    for (int it = 0; it < 60; ++it) {
+      const double u = 0.5 * (lo + hi);
+      const double f = 2.0 * gain * robot_.paddle_thrust(V, u) - (robot_.damping_x + robot_.damping_xx * u) * u;
+      (f > 0.0 ? lo : hi) = u;
+    }
+    swim_speed_[static_cast<size_t>(k)] = std::max(0.5 * (lo + hi), 0.05);
+  }
+}
+
+int SafetyConstraints::mode_for_hazards(const ModeState& m) const {
+  const int a = static_cast<int>(m.mode), b = static_cast<int>(m.target);
+  return robot_.modes[static_cast<size_t>(b)].traction_efficiency > robot_.modes[static_cast<size_t>(a)].traction_efficiency
+             ? b
+             : a;
+}
+
+std::array<double, 2> SafetyConstraints::command_scale(const SimState& st) const {
+  const bool afloat = model_->depth(st.body.x, st.body.y) >= robot_.float_depth();
+  if (afloat) return {swim_speed_[static_cast<size_t>(st.mode.mode)], robot_.turn_rate_max};
+  return {robot_.track_speed_max, robot_.turn_rate_max};
+}
+
+void SafetyConstraints::hull_cell_distance(double px, double py, double c, double s, double qx0, double qy0,
+                                           double h, Hit& out) const {
+  const double hl = 0.5 * robot_.hull_length, hw = 0.5 * robot_.hull_width;
+  double qx = qx0, qy = qy0, cbx = 0.0, cby = 0.0, qbx = 0.0, qby = 0.0;
+  // Alternating projections between the hull rectangle and the cell square (both
+  // convex): converges to the pair of nearest points when they are apart.
+  for (int it = 0; it < 4; ++it) {
+    const double dx = qx - px, dy = qy - py;
+    qbx = c * dx + s * dy;
+    qby = -s * dx + c * dy;
+    cbx = clampd(qbx, -hl, hl);
+    cby = clampd(qby, -hw, hw);
+    const double cwx = px + c * cbx - s * cby, cwy = py + s * cbx + c * cby;
+    qx = clampd(cwx, qx0 - h, qx0 + h);
+    qy = clampd(cwy, qy0 - h, qy0 + h);
+  }
+  const double dx = qx - px, dy = qy - py;
+  qbx = c * dx + s * dy;
+  qby = -s * dx + c * dy;
+  cbx = clampd(qbx, -hl, hl);
+  cby = clampd(qby, -hw, hw);
+  out.d = std::hypot(qbx - cbx, qby - cby);
+  out.cx = cbx;
+  out.cy = cby;
+  out.qx = qbx;
+  out.qy = qby;
+  if (out.d <= 1e-9) {  // overlapping: push away from the cell centre
+    const double ex = qx0 - px, ey = qy0 - py;
+    out.qx = c * ex + s * ey;
+    out.qy = -s * ex + c * ey;
+    out.cx = clampd(out.qx, -hl, hl);
+    out.cy = clampd(out.qy, -hw, hw);
+    out.d = 0.0;
+  }
+}
+
+void SafetyConstraints::build(const EnvCore& env, ConstraintSet& out) const {
+  const Simulator& sim = env.sim();
+  if (sim.terrain_model().get() != model_.get())
+    throw std::invalid_argument("env: its simulator runs on a different terrain than this SafetyConstraints");
+  const SimState st = sim.state();
+  const auto& vs = sim.vessel_states();
+  build(st, vs.data(), static_cast<int>(vs.size()), env.domain_at(st.body.x, st.body.y), out);
+}
+
+void SafetyConstraints::build(const SimState& st, const VesselState* vessels, int n_vessels, int domain,
+                              ConstraintSet& out) const {
+  out.clear();
+  out.lo = params_.lo;
+  out.hi = params_.hi;
+  const SafetyParams& P = params_;
+  const BodyState& b = st.body;
+  if (!std::isfinite(b.x) || !std::isfinite(b.y) || !std::isfinite(b.yaw) || !std::isfinite(b.u) ||
+      !std::isfinite(b.v) || !std::isfinite(b.r))
+    throw std::invalid_argument("state: non-finite robot pose or velocity");
+  const double c = std::cos(b.yaw), s = std::sin(b.yaw);
+  const double df = robot_.float_depth();
+  const bool afloat = model_->depth(b.x, b.y) >= df;
+  const std::array<double, 2> scale = command_scale(st);
+  const double vs_ = scale[0], ws_ = scale[1];
+  const double brake = afloat ? P.brake_water : P.brake_ground;
+  // Drift of the hull not set by the command: the water current afloat, the measured
+  // sway on the ground (body frame).
+  double drift_x = 0.0, drift_y = b.v;
+  if (afloat) {
+    drift_x = c * st.current_x + s * st.current_y;
+    drift_y = -s * st.current_x + c * st.current_y;
+  }
+  auto add_barrier = [&](const Hit& hit, double qdot_bx, double qdot_by, ConstraintKind kind) {
+    double nx, ny;
+    const double ex = hit.qx - hit.cx, ey = hit.qy - hit.cy;
+    const double en = std::hypot(ex, ey);
+    if (en > 1e-9) {
+      nx = ex / en;
+      ny = ey / en;
+    } else {
+      const double r = std::hypot(hit.qx, hit.qy);
+      nx = r > 1e-9 ? hit.qx / r : 1.0;
+      ny = r > 1e-9 ? hit.qy / r : 0.0;
+    }
+    // Measured approach speed of the pair now (hull point velocity from u, v, r).
+    const double cdx = b.u - b.r * hit.cy, cdy = b.v + b.r * hit.cx;
+    const double approach = nx * (cdx - qdot_bx) + ny * (cdy - qdot_by);
+    const double dbrake = approach > 0.0 ? approach * approach / (2.0 * brake) : 0.0;
+    const double h = hit.d - P.margin - dbrake;
+    const double a0 = nx * vs_;
+    const double a1 = (ny * hit.cx - nx * hit.cy) * ws_;
+    const double bb = P.gamma * h + nx * qdot_bx + ny * qdot_by - nx * drift_x - ny * drift_y;
+    out.add(a0, a1, bb, kind, hit.d);
+  };
+
+  // ---- static hazards in the window: obstacles, shore, grounding (one row per sector)
+  const Terrain& t = model_->terrain();
+  const GridGeometry& g = t.geometry();
+  const double res = g.resolution, h = 0.5 * res;
+  const double hl = 0.5 * robot_.hull_length, hw = 0.5 * robot_.hull_width;
+  const double circ = std::hypot(hl, hw);
+  const double reach = P.sense_range + circ + h * 1.41422;
+  const int S = P.sectors;
+  const int hz_mode = mode_for_hazards(st.mode);
+  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << hz_mode);
+  // best[kind][sector]
+  std::array<std::vector<Hit>, 3> best;
+  for (auto& v : best) v.assign(static_cast<size_t>(S), Hit{kInf, 0, 0, 0, 0});
+  const bool obstacles_near = model_->has_obstacles() && model_->obstacle_distance(b.x, b.y) <= reach + res;
+  const GridU8& obs = t.obstacles();
+  const int ix0 = std::max(0, static_cast<int>(std::floor((b.x - reach - g.x0) / res)));
+  const int ix1 = std::min(g.nx - 1, static_cast<int>(std::floor((b.x + reach - g.x0) / res)));
+  const int iy0 = std::max(0, static_cast<int>(std::floor((b.y - reach - g.y0) / res)));
+  const int iy1 = std::min(g.ny - 1, static_cast<int>(std::floor((b.y + reach - g.y0) / res)));
+  const double reach2 = reach * reach;
+  Hit hit{};
+  for (int iy = iy0; iy <= iy1; ++iy) {
+    const double cy = g.cy(iy), dy = cy - b.y;
+    for (int ix = ix0; ix <= ix1; ++ix) {
+      int k;
+      if (obstacles_near && obs(iy, ix)) {
+        k = 0;
+      } else {
+        const std::uint8_t hz = hazard_(iy, ix);
+        if (hz & 1) k = 1;
+        else if (hz & ground_bit) k = 2;
+        else continue;
+      }
+      const double cx = g.cx(ix), dx = cx - b.x;
+      if (dx * dx + dy * dy > reach2) continue;
+      // Sector by the cell centre's bearing in the body frame.
+      const double bx = c * dx + s * dy, by = -s * dx + c * dy;
+      int sec = static_cast<int>(diamond_angle(bx, by) * 0.25 * S);
+      if (sec >= S) sec = S - 1;
+      Hit& bst = best[static_cast<size_t>(k)][static_cast<size_t>(sec)];
+      // Cheap lower bound on the hull-to-cell distance before the exact one.
+      const double lb = std::sqrt(dx * dx + dy * dy) - circ - h * 1.41422;
+      if (lb >= bst.d) continue;
+      hull_cell_distance(b.x, b.y, c, s, cx, cy, h, hit);
+      if (hit.d < bst.d && hit.d <= P.sense_range) bst = hit;
+    }
+  }
+  const ConstraintKind kinds[3] = {ConstraintKind::Obstacle, ConstraintKind::Shore, ConstraintKind::Grounding};
+  for (int k = 0; k < 3; ++k)
+    for (int sec = 0; sec < S; ++sec) {
+      const Hit& bst = best[static_cast<size_t>(k)][static_cast<size_t>(sec)];
+      if (std::isfinite(bst.d)) add_barrier(bst, 0.0, 0.0, kinds[k]);
+    }
+
+  // ---- vessels: the nearest max_vessels within vessel_range
+  if (n_vessels > 0 && P.max_vessels > 0) {
+    struct VHit { Hit hit; double vbx, vby; };
+    std::vector<VHit> vh;
+    for (int i = 0; i < n_vessels; ++i) {
+      const VesselState& v = vessels[i];
+      const double dx = v.x - b.x, dy = v.y - b.y;
+      const double bx = c * dx + s * dy, by = -s * dx + c * dy;
+      const double cbx = clampd(bx, -hl, hl), cby = clampd(by, -hw, hw);
+      const double dc = std::hypot(bx - cbx, by - cby);
+      const double d = dc - v.radius;
+      if (d > P.vessel_range) continue;
+      Hit hv{};
+      hv.cx = cbx;
+      hv.cy = cby;
+      if (dc > 1e-9) {  // nearest point of the disc
+        hv.qx = cbx + (bx - cbx) * (1.0 - v.radius / dc);
+        hv.qy = cby + (by - cby) * (1.0 - v.radius / dc);
+        if (d <= 0.0) {  // disc overlaps the hull: keep the normal towards its centre
+          hv.qx = bx;
+          hv.qy = by;
+        }
+      } else {
+        hv.qx = bx;
+        hv.qy = by;
+      }
+      hv.d = std::max(d, 0.0);
+      vh.push_back(VHit{hv, c * v.vx + s * v.vy, -s * v.vx + c * v.vy});
+    }
+    std::sort(vh.begin(), vh.end(), [](const VHit& a, const VHit& bb) { return a.hit.d < bb.hit.d; });
+    const size_t nv = std::min(vh.size(), static_cast<size_t>(P.max_vessels));
+    for (size_t i = 0; i < nv; ++i) add_barrier(vh[i].hit, vh[i].vbx, vh[i].vby, ConstraintKind::Vessel);
+  }
+
+  // ---- map boundary: the centre must stay within the cell-centre extent (the
+  // simulator's out-of-bounds test), kept by the two nearest edges in range.
+  {
+    const double ex0 = g.cx(0), ex1 = g.cx(g.nx - 1), ey0 = g.cy(0), ey1 = g.cy(g.ny - 1);
+    struct Edge { double d, nwx, nwy; };
+    Edge edges[4] = {{b.x - ex0, -1.0, 0.0}, {ex1 - b.x, 1.0, 0.0}, {b.y - ey0, 0.0, -1.0}, {ey1 - b.y, 0.0, 1.0}};
+    std::sort(edges, edges + 4, [](const Edge& a, const Edge& bb) { return a.d < bb.d; });
+    for (int i = 0; i < 2; ++i) {
+      if (edges[i].d > P.sense_range) continue;
+      Hit he{};
+      he.d = std::max(edges[i].d, 0.0);
+      he.cx = 0.0;
+      he.cy = 0.0;
+      // A point beyond the edge along its outward normal, in the body frame.
+      const double nbx = c * edges[i].nwx + s * edges[i].nwy, nby = -s * edges[i].nwx + c * edges[i].nwy;
+      he.qx = nbx * std::max(he.d, 1e-3);
+      he.qy = nby * std::max(he.d, 1e-3);
+      add_barrier(he, 0.0, 0.0, ConstraintKind::Boundary);
+    }
+  }
+
+  // ---- shoreline stability
+  {
+    const Cell cc = model_->clamp_cell(b.x, b.y);
+    double theta = 0.0;
+    if (!afloat) theta = t.slope_at(cc.iy, cc.ix);
+    const double f = clampd((theta - P.slope_start) / (P.slope_full - P.slope_start), 0.0, 1.0);
+    double vlim = 1.0 - (1.0 - P.slope_speed_min) * f;
+    double wlim = 1.0 - (1.0 - P.slope_turn_min) * f;
+    if (domain == static_cast<int>(Domain::Transition)) {
+      vlim = std::min(vlim, P.transition_speed);
+      wlim = std::min(wlim, P.transition_turn);
+    }
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (vlim < 1.0) {
+      out.add(1.0, 0.0, vlim, ConstraintKind::Stability, nan);
+      out.add(-1.0, 0.0, vlim, ConstraintKind::Stability, nan);
+    }
+    if (wlim < 1.0) {
+      out.add(0.0, 1.0, wlim, ConstraintKind::Stability, nan);
+      out.add(0.0, -1.0, wlim, ConstraintKind::Stability, nan);
+    }
+  }
+
+  // ---- give-way (water only): head-on or crossing from starboard -> no turn to port
+  if (P.give_way && domain == static_cast<int>(Domain::Water) && afloat) {
+    bool give = false;
+    for (int i = 0; i < n_vessels && !give; ++i) {
+      const VesselState& v = vessels[i];
+      const double rx = v.x - b.x, ry = v.y - b.y;
+      const double dist = std::hypot(rx, ry);
+      if (dist > P.give_way_range) continue;
+      const double wx = v.vx - b.vx, wy = v.vy - b.vy;
+      const double w2 = wx * wx + wy * wy;
+      if (w2 < 1e-8) continue;
+      const double tcpa = -(rx * wx + ry * wy) / w2;
+      if (tcpa <= 0.0 || tcpa > P.give_way_tcpa) continue;
+      const double dcpa = std::hypot(rx + wx * tcpa, ry + wy * tcpa);
+      if (dcpa > v.radius + circ + P.give_way_cpa) continue;
+      const double bearing = wrap(std::atan2(ry, rx) - b.yaw);  // > 0: to port (left)
+      const double course = wrap(v.heading - b.yaw - kPi);      // 0: reciprocal course
+      const bool head_on = std::fabs(bearing) < P.head_on_angle && std::fabs(course) < P.head_on_angle;
+      const bool starboard = bearing < 0.0 && bearing >= -1.9634954084936207;  // 112.5 deg
+      if (head_on || starboard) give = true;
+    }
+    if (give) out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN());
+  }
+}
+
+ContactPrediction SafetyConstraints::predict(const EnvCore& env, double a_v, double a_w) const {
+  const Simulator& sim = env.sim();
+  if (sim.terrain_model().get() != model_.get())
+    throw std::invalid_argument("env: its simulator runs on a different terrain than this SafetyConstraints");
+  const auto& vs = sim.vessel_states();
+  return predict(sim.state(), vs.data(), static_cast<int>(vs.size()), a_v, a_w);
+}
+
+ContactPrediction SafetyConstraints::predict(const SimState& st, const VesselState* vessels, int n_vessels,
+                                             double a_v, double a_w) const {
+  if (!std::isfinite(a_v)) throw std::invalid_argument("a_v: must be finite");
+  if (!std::isfinite(a_w)) throw std::invalid_argument("a_w: must be finite");
+  const BodyState& b = st.body;
+  if (!std::isfinite(b.x) || !std::isfinite(b.y) || !std::isfinite(b.yaw))
+    throw std::invalid_argument("state: non-finite robot pose");
+  a_v = clampd(a_v, -1.0, 1.0);
+  a_w = clampd(a_w, -1.0, 1.0);
+  const std::array<double, 2> scale = command_scale(st);
+  const double hl = 0.5 * robot_.hull_length, hw = 0.5 * robot_.hull_width;
+  const Terrain& t = model_->terrain();
+  const GridGeometry& g = t.geometry();
+  const double res = g.resolution;
+  const bool afloat = model_->depth(b.x, b.y) >= robot_.float_depth();
+  const double dvx = afloat ? st.current_x : 0.0, dvy = afloat ? st.current_y : 0.0;
+  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << mode_for_hazards(st.mode));
+  ContactPrediction out;
+  out.t_collision = kInf;
+  out.t_grounding = kInf;
+  out.clearance = std::min(params_.sense_range,
+                           std::max(0.0, model_->obstacle_distance(b.x, b.y) - std::hypot(hl, hw) - 0.5 * res * 1.41422));
+  // Velocity: from the measured one towards the command at the rate limits.
+  double v = b.u, w = b.r;
+  const double v_cmd = a_v * scale[0], w_cmd = a_w * scale[1];
+  double x = b.x, y = b.y, yaw = b.yaw;
+  const double dt = params_.predict_dt;
+  const int n = static_cast<int>(std::ceil(params_.horizon / dt - 1e-9));
+  auto hazard_under = [&](double px, double py) {
+    const Cell cc = model_->clamp_cell(px, py);
+    const std::uint8_t hz = hazard_(cc.iy, cc.ix);
+    return (hz & 1) || (hz & ground_bit);
+  };
+  for (int k = 1; k <= n; ++k) {
+    const double tk = k * dt;
+    const double dv = clampd(v_cmd - v, -robot_.accel_max * dt, robot_.accel_max * dt);
+    const double dw = clampd(w_cmd - w, -robot_.yaw_accel_max * dt, robot_.yaw_accel_max * dt);
+    v += dv;
+    w += dw;
+    const double c = std::cos(yaw + 0.5 * w * dt), s = std::sin(yaw + 0.5 * w * dt);
+    x += dt * (v * c + dvx);
+    y += dt * (v * s + dvy);
+    yaw += dt * w;
+    if (!std::isfinite(out.t_collision)) {
+      bool hit = !model_->in_bounds(x, y) || model_->rectangle_hits_obstacle(x, y, yaw, hl, hw);
+      const double cy2 = std::cos(yaw), sy2 = std::sin(yaw);
+      for (int i = 0; i < n_vessels && !hit; ++i) {
+        const VesselState& vs = vessels[i];
+        const double dx = vs.x + vs.vx * tk - x, dy = vs.y + vs.vy * tk - y;
+        const double bx = cy2 * dx + sy2 * dy, by = -sy2 * dx + cy2 * dy;
+        const double qx = clampd(bx, -hl, hl), qy = clampd(by, -hw, hw);
+        hit = (bx - qx) * (bx - qx) + (by - qy) * (by - qy) <= vs.radius * vs.radius;
+      }
+      if (hit) out.t_collision = tk;
+    }
+    if (!std::isfinite(out.t_grounding)) {
+      const double cy2 = std::cos(yaw), sy2 = std::sin(yaw);
+      // The centre and the two bow corners: the hull bears on what it drives onto.
+      if (hazard_under(x, y) || hazard_under(x + cy2 * hl - sy2 * hw, y + sy2 * hl + cy2 * hw) ||
+          hazard_under(x + cy2 * hl + sy2 * hw, y + sy2 * hl - cy2 * hw))
+        out.t_grounding = tk;
+    }
+    if (std::isfinite(out.t_collision) && std::isfinite(out.t_grounding)) break;
+  }
+  return out;
+}
+
+}  // namespace cdhssrl

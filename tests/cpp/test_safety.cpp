@@ -1,0 +1,304 @@
+// Units for cdhssrl/safety.hpp on hand-made worlds: which rows appear (obstacle ahead,
+// boundary, shore, grounding, stability, give-way), what they forbid and allow (worked
+// out from the barrier definition in safety.hpp, not read back), the hazard grid, the
+// swim speed, contact prediction and parameter validation.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "cdhssrl/safety.hpp"
+
+using namespace cdhssrl;
+
+namespace {
+
+constexpr int kN = 40;
+constexpr double kRes = 0.5;  // 20 m x 20 m
+
+SimConfig planar() {
+  SimConfig c;
+  c.backend = "planar";
+  return c;
+}
+
+std::shared_ptr<const Terrain> terrain(const GridD& z, MaterialId mat, const GridU8& obstacles = GridU8()) {
+  return std::make_shared<const Terrain>(z, kRes, 0.0, 0.0, 0.0,
+                                         GridU8::Constant(z.rows(), z.cols(), static_cast<std::uint8_t>(mat)),
+                                         obstacles);
+}
+
+EnvCore make_env(std::shared_ptr<const Terrain> t) {
+  GridU8 dom = t->domain(0.10, 1.0);
+  GridU8 forb = GridU8::Zero(t->geometry().ny, t->geometry().nx);
+  return EnvCore(t, dom, forb, RobotParams(), planar(), EnvParams());
+}
+
+std::vector<float> obs_buf() { return std::vector<float>(static_cast<size_t>(EnvParams().obs_size())); }
+
+bool satisfies(const ConstraintSet& cs, double av, double aw, double tol = 1e-9) {
+  for (int i = 0; i < cs.size(); ++i)
+    if (cs.A[2 * i] * av + cs.A[2 * i + 1] * aw > cs.b[i] + tol) return false;
+  return true;
+}
+
+int count_kind(const ConstraintSet& cs, ConstraintKind k) {
+  int n = 0;
+  for (auto v : cs.kind) n += v == static_cast<std::uint8_t>(k);
+  return n;
+}
+
+// A wall of obstacle cells across x in [12, 12.5) m, y over the whole map.
+GridU8 wall_at_x12() {
+  GridU8 o = GridU8::Zero(kN, kN);
+  o.col(24).setOnes();
+  return o;
+}
+
+}  // namespace
+
+TEST(SafetyParams, ValidateNamesTheField) {
+  SafetyParams p;
+  EXPECT_NO_THROW(p.validate());
+  p.gamma = 0.0;
+  try {
+    p.validate();
+    FAIL() << "expected invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("gamma"), std::string::npos);
+  }
+  SafetyParams q;
+  q.lo = {0.2, -1.0};  // excludes the stop command
+  EXPECT_THROW(q.validate(), std::invalid_argument);
+  SafetyParams r;
+  r.slope_full = r.slope_start;
+  EXPECT_THROW(r.validate(), std::invalid_argument);
+}
+
+TEST(SafetyConstraints, ObstacleAheadLimitsForwardSpeedOnly) {
+  auto t = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt, wall_at_x12());
+  EnvCore env = make_env(t);
+  auto obs = obs_buf();
+  // Bow at x = 11.25: 0.75 m from the wall face at x = 12, heading +x, at rest.
+  env.reset(11.0, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  ConstraintSet cs;
+  sc.build(env, cs);
+  ASSERT_GE(count_kind(cs, ConstraintKind::Obstacle), 1);
+  // Every obstacle row's distance is the bow-to-wall gap 0.75 m for the sector ahead.
+  double dmin = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < cs.size(); ++i)
+    if (cs.kind[i] == static_cast<std::uint8_t>(ConstraintKind::Obstacle)) dmin = std::min(dmin, cs.distance[i]);
+  EXPECT_NEAR(dmin, 0.75, 1e-6);
+  // The barrier ahead: n = +x at the bow (c_y = 0), so the row is v_s a_v <= gamma (d - margin)
+  // with v_s = 1.5 m/s on the ground: a_v <= 1.0 * (0.75 - 0.12) / 1.5 = 0.42.
+  const double limit = (0.75 - SafetyParams().margin) / 1.5;
+  EXPECT_TRUE(satisfies(cs, limit - 1e-6, 0.0));
+  EXPECT_FALSE(satisfies(cs, limit + 1e-3, 0.0));
+  EXPECT_TRUE(satisfies(cs, 0.0, 0.0));    // stopping is safe
+  EXPECT_TRUE(satisfies(cs, -1.0, 0.0));   // reversing away is safe
+  EXPECT_TRUE(satisfies(cs, 0.0, 1.0));    // turning on the spot is safe here
+}
+
+TEST(SafetyConstraints, BrakingDistanceTightensTheRowWhenApproaching) {
+  auto t = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt, wall_at_x12());
+  EnvCore env = make_env(t);
+  auto obs = obs_buf();
+  env.reset(8.0, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  ConstraintSet rest;
+  sc.build(env, rest);
+  // Drive towards the wall for a second, then compare the rows.
+  for (int k = 0; k < 20; ++k) env.step(1.0, 0.0, -1, obs.data());
+  const SimState st = env.sim().state();
+  ASSERT_GT(st.body.u, 0.5);
+  ConstraintSet moving;
+  sc.build(env, moving);
+  // The forward-speed limit from the obstacle row at the new distance, with and without
+  // the braking distance u^2 / (2 brake_ground).
+  double d = std::numeric_limits<double>::infinity();
+  double b_ahead = 0.0, a_ahead = 0.0;
+  for (int i = 0; i < moving.size(); ++i)
+    if (moving.kind[i] == 0 && moving.distance[i] < d) {
+      d = moving.distance[i];
+      b_ahead = moving.b[i];
+      a_ahead = moving.A[2 * i];
+    }
+  ASSERT_TRUE(std::isfinite(d));
+  const double u = st.body.u;
+  const double expected_b = SafetyParams().gamma * (d - SafetyParams().margin - u * u / (2.0 * SafetyParams().brake_ground));
+  EXPECT_NEAR(b_ahead, expected_b, 0.02);  // the bow point's lateral velocity adds a small term
+  EXPECT_NEAR(a_ahead, 1.5, 0.05);
+}
+
+TEST(SafetyConstraints, BoundaryRowsNearTheMapEdge) {
+  auto t = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt);
+  EnvCore env = make_env(t);
+  auto obs = obs_buf();
+  env.reset(1.5, 10.0, 3.14159265358979, 2, 18.0, 10.0, 1, obs.data());  // facing -x, 1.25 m from the edge x = 0.25
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  ConstraintSet cs;
+  sc.build(env, cs);
+  ASSERT_EQ(count_kind(cs, ConstraintKind::Boundary), 1);  // the y edges are 9.75 m away
+  EXPECT_FALSE(satisfies(cs, 1.0, 0.0));  // full speed to the edge is forbidden
+  EXPECT_TRUE(satisfies(cs, -1.0, 0.0));
+  EXPECT_EQ(count_kind(cs, ConstraintKind::Obstacle), 0);
+}
+
+TEST(SafetyConstraints, SteepShoreAndMudShallowsAreHazards) {
+  // West half deep water (-1 m), then a ramp: the columns 20..27 rise 0.5 m per cell
+  // (45 deg, a lethal shore for every material), dry beyond.
+  GridD z(kN, kN);
+  for (int ix = 0; ix < kN; ++ix) z.col(ix).setConstant(ix < 20 ? -1.0 : std::min(-0.05 + 0.5 * (ix - 20), 3.0));
+  auto t = terrain(z, MaterialId::Sand);
+  EnvCore env = make_env(t);
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  // Column 20 is shallows (depth 0.05 < draft); its slope (to the 0.45 m step) is lethal.
+  EXPECT_TRUE(sc.hazard(10, 21) & 1);
+  EXPECT_FALSE(sc.hazard(10, 5) & 1);  // deep water: no ground hazard
+  // Mud: flat shallows are a grounding hazard in water mode (mu eta_w - f_r = 0.25 * 0.5 -
+  // 0.18 < 0) but not in land mode (0.25 - 0.18 > 0 on a flat bed).
+  GridD zm = GridD::Constant(kN, kN, -0.05);
+  auto tm = terrain(zm, MaterialId::Mud);
+  EnvCore envm = make_env(tm);
+  SafetyConstraints scm(envm.sim().terrain_model(), RobotParams());
+  EXPECT_TRUE(scm.hazard(10, 10) & (2 << 0));
+  EXPECT_FALSE(scm.hazard(10, 10) & (2 << 2));
+  EXPECT_FALSE(scm.hazard(10, 10) & 1);
+}
+
+TEST(SafetyConstraints, ShoreRowsAppearBeforeTheShore) {
+  GridD z(kN, kN);
+  for (int ix = 0; ix < kN; ++ix) z.col(ix).setConstant(ix < 20 ? -1.0 : std::min(-0.05 + 0.5 * (ix - 20), 3.0));
+  auto t = terrain(z, MaterialId::Sand);
+  EnvCore env = make_env(t);
+  auto obs = obs_buf();
+  env.reset(8.5, 10.0, 0.0, 0, 2.0, 10.0, 1, obs.data());  // afloat, 1.25 m off the shallows
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  ConstraintSet cs;
+  sc.build(env, cs);
+  EXPECT_GE(count_kind(cs, ConstraintKind::Shore), 1);
+  EXPECT_TRUE(satisfies(cs, 0.0, 0.0));
+  EXPECT_TRUE(satisfies(cs, -1.0, 0.0));
+}
+
+TEST(SafetyConstraints, StabilityLimitsInTheTransitionZone) {
+  // Dry land at 0.02 m next to 0.2 m deep water (a 24 deg step, climbable on asphalt):
+  // cells within the 1 m shore band are transition.
+  GridD z(kN, kN);
+  for (int ix = 0; ix < kN; ++ix) z.col(ix).setConstant(ix < 20 ? -0.2 : 0.02);
+  auto t = terrain(z, MaterialId::Asphalt);
+  EnvCore env = make_env(t);
+  auto obs = obs_buf();
+  // Column 21 is flat (slope 0: no slope limit) and 1 m from the wet column 19.
+  env.reset(10.75, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  ASSERT_EQ(env.domain_at(10.75, 10.0), 1);
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  ConstraintSet cs;
+  sc.build(env, cs);
+  EXPECT_EQ(count_kind(cs, ConstraintKind::Stability), 4);
+  const SafetyParams p;
+  EXPECT_TRUE(satisfies(cs, p.transition_speed - 1e-9, 0.0));
+  EXPECT_FALSE(satisfies(cs, p.transition_speed + 1e-3, 0.0));
+  EXPECT_FALSE(satisfies(cs, 0.0, -(p.transition_turn + 1e-3)));
+  // Far inland: no stability row.
+  env.reset(17.0, 10.0, 0.0, 2, 18.0, 5.0, 1, obs.data());
+  sc.build(env, cs);
+  EXPECT_EQ(count_kind(cs, ConstraintKind::Stability), 0);
+}
+
+TEST(SafetyConstraints, GiveWayHeadOnAndStarboardButNotPort) {
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand);
+  auto obs = obs_buf();
+  SafetyConstraints sc(std::make_shared<const TerrainModel>(t), RobotParams());
+  auto rows_with = [&](const VesselSpec& v, double robot_speed) {
+    EnvCore env = make_env(t);
+    env.set_vessels({v});
+    env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+    SimState st = env.sim().state();
+    st.body.u = robot_speed;
+    st.body.vx = robot_speed;
+    ConstraintSet cs;
+    sc.build(st, env.sim().vessel_states().data(), 1, env.domain_at(5.0, 10.0), cs);
+    return cs;
+  };
+  // Head-on: a vessel 10 m ahead on the reciprocal course.
+  ConstraintSet head_on = rows_with(VesselSpec::line(15.0, 10.0, 3.14159265358979, 1.0, 1.0), 0.4);
+  ASSERT_EQ(count_kind(head_on, ConstraintKind::GiveWay), 1);
+  EXPECT_FALSE(satisfies(head_on, 0.0, 0.5));   // turning to port forbidden
+  // Crossing from starboard: a vessel 8 m off the starboard bow heading north, to meet us.
+  ConstraintSet starboard = rows_with(VesselSpec::line(11.0, 4.0, 1.5707963267949, 1.0, 1.0), 0.4);
+  EXPECT_EQ(count_kind(starboard, ConstraintKind::GiveWay), 1);
+  // Crossing from port (the vessel gives way): no rule.
+  ConstraintSet port = rows_with(VesselSpec::line(11.0, 16.0, -1.5707963267949, 1.0, 1.0), 0.4);
+  EXPECT_EQ(count_kind(port, ConstraintKind::GiveWay), 0);
+  // Moving away: no rule.
+  ConstraintSet away = rows_with(VesselSpec::line(15.0, 10.0, 0.0, 1.0, 1.0), 0.4);
+  EXPECT_EQ(count_kind(away, ConstraintKind::GiveWay), 0);
+}
+
+TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand);
+  auto obs = obs_buf();
+  SafetyConstraints sc(std::make_shared<const TerrainModel>(t), RobotParams());
+  EnvCore env = make_env(t);
+  SafetyParams p;
+  // The same vessel 3 m ahead, still vs coming at us at 1 m/s: b differs by n . q_dot = -1.
+  ConstraintSet still, coming;
+  env.set_vessels({VesselSpec::line(8.25 + 1.0, 10.0, 0.0, 0.0, 1.0)});
+  env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+  sc.build(env.sim().state(), env.sim().vessel_states().data(), 1, 0, still);
+  env.set_vessels({VesselSpec::line(8.25 + 1.0, 10.0, 3.14159265358979, 1.0, 1.0)});
+  env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+  sc.build(env.sim().state(), env.sim().vessel_states().data(), 1, 0, coming);
+  auto vessel_b = [](const ConstraintSet& cs) {
+    for (int i = 0; i < cs.size(); ++i)
+      if (cs.kind[i] == static_cast<std::uint8_t>(ConstraintKind::Vessel)) return cs.b[i];
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  ASSERT_TRUE(std::isfinite(vessel_b(still)));
+  // Bow at 5.25, disc edge at 8.25: d = 3 m, at rest: b = gamma (d - margin).
+  EXPECT_NEAR(vessel_b(still), p.gamma * (3.0 - p.margin), 1e-6);
+  // The vessel's approach 1 m/s: b = gamma (d - margin - 1^2 / (2 brake_water)) - 1.
+  EXPECT_NEAR(vessel_b(coming), p.gamma * (3.0 - p.margin - 1.0 / (2.0 * p.brake_water)) - 1.0, 1e-6);
+}
+
+TEST(SafetyConstraints, SwimSpeedIsTheSteadyStateOfThrustAndDrag) {
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand);
+  SafetyConstraints sc(std::make_shared<const TerrainModel>(t), RobotParams());
+  RobotParams p;
+  const double u = sc.swim_speed(Mode::Water);
+  const double thrust = 2.0 * p.paddle_thrust(p.track_speed_max, u);
+  const double drag = (p.damping_x + p.damping_xx * u) * u;
+  EXPECT_NEAR(thrust, drag, 1e-6 * drag);
+  EXPECT_GT(u, 0.3);
+  EXPECT_LT(sc.swim_speed(Mode::Land), u);  // folded fins swim slower
+}
+
+TEST(SafetyConstraints, PredictFindsTheWallAheadAndNotBehind) {
+  auto t = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt, wall_at_x12());
+  EnvCore env = make_env(t);
+  auto obs = obs_buf();
+  env.reset(10.0, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  const ContactPrediction ahead = sc.predict(env, 1.0, 0.0);
+  // Bow at 10.25, wall face at 12 (minus the collision test's cell slack): from rest at
+  // accel 1.5 m/s^2 (v capped at 1.5), 1.75 m take about 1.5 s.
+  EXPECT_TRUE(std::isfinite(ahead.t_collision));
+  EXPECT_GT(ahead.t_collision, 1.0);
+  EXPECT_LT(ahead.t_collision, 2.0);
+  const ContactPrediction back = sc.predict(env, -1.0, 0.0);
+  EXPECT_FALSE(std::isfinite(back.t_collision));
+  EXPECT_FALSE(std::isfinite(back.t_grounding));
+  EXPECT_THROW(sc.predict(env, std::nan(""), 0.0), std::invalid_argument);
+}
+
+TEST(SafetyConstraints, RejectsAnEnvOnAnotherTerrain) {
+  auto t1 = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt);
+  auto t2 = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt);
+  EnvCore env = make_env(t2);
+  SafetyConstraints sc(std::make_shared<const TerrainModel>(t1), RobotParams());
+  ConstraintSet cs;
+  EXPECT_THROW(sc.build(env, cs), std::invalid_argument);
+}
