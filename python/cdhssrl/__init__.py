@@ -15,9 +15,14 @@ _core_dir = _os.environ.get("CDHSSRL_CORE_DIR")
 if _core_dir:
     __path__.insert(0, _os.path.abspath(_core_dir))  # type: ignore[name-defined]
 
-from . import _core  # noqa: E402
-
-__version__ = _core.__version__
-CdhssrlError = _core.CdhssrlError
-
 __all__ = ["CdhssrlError", "__version__"]
+
+
+def __getattr__(name: str):  # type: ignore[no-untyped-def]
+    # The native extension is loaded on first use, so the pure-Python modules
+    # (e.g. cdhssrl.safety) import without it (PYTHONPATH=python on a source tree).
+    if name in ("__version__", "CdhssrlError"):
+        from . import _core
+
+        return _core.__version__ if name == "__version__" else _core.CdhssrlError
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
