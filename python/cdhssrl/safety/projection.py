@@ -1,0 +1,800 @@
+"""Safety projection of a normalised command ``a = (v, omega)`` (paper Eq. 18).
+
+``a_safe = argmin |a - a_raw|^2  s.t.  A a <= b,  lo <= a <= hi``
+
+The rows ``A a <= b`` (kinds obstacle, vessel, shore, grounding, stability, give_way,
+boundary; see :mod:`cdhssrl.safety.kinds`) come from the constraint builder, at most
+``max_rows`` of them. The answer is chosen lexicographically:
+
+1. **feasible** - ``a_raw`` satisfies every row (``A a_raw <= b + tol``) and the box: it
+   is returned unchanged (bitwise), no solve.
+2. **projected** - otherwise the hard QP above is solved with OSQP; the result satisfies
+   every row and is the nearest such point. OSQP's own polishing is off (osqp 1.x prints
+   from it); instead an exact closed-form active-set polish is applied: with 2 variables
+   the optimum is the projection onto one constraint line or the intersection of two,
+   so the candidates built from the rows that are (nearly) tight at the OSQP iterate are
+   enumerated and the nearest one that satisfies every row to ~1e-9 is returned when it
+   is at least as near as the OSQP iterate (up to the solver tolerance). If no candidate
+   qualifies, all rows are enumerated; failing that the OSQP iterate (clipped into the
+   box) is returned, which satisfies the rows to the solver tolerance. When OSQP stops
+   without a verdict (maximum iterations, e.g. on a sliver-thin feasible set) all
+   rows are enumerated: a feasible candidate is the exact optimum (status projected,
+   ``reason`` says so); none means the rows contradict each other (step 3).
+3. **relaxed** - the hard QP is primal infeasible (contradictory rows): the soft QP
+   ``min |a - a_raw|^2 + lambda_safe |s|^2  s.t.  A a <= b + s, s >= 0, lo <= a <= hi``
+   is solved (``lambda_safe`` is the paper's safety-projection penalty, Table 7 studies
+   0.1 .. 2.0). Smaller ``lambda_safe`` tolerates larger violations.
+4. **fallback** - OSQP fails on the soft QP (maximum iterations, numerical trouble), an
+   exception is raised inside the solve, or
+   the rows hold NaN / inf (a broken sensor or state; reason ``"invalid_constraints"``):
+   the fallback command (default ``(0, 0)``: stop and hold heading), clipped into the
+   box, is returned. A projection never raises in a training loop for world errors and
+   never returns NaN.
+
+Caller errors raise ``ValueError`` naming the argument: ``lambda_safe`` not finite and
+positive, ``lo > hi``, wrong shapes, more rows than ``max_rows``, NaN in ``a_raw``
+(a policy bug). An empty constraint set (0 rows) is the box alone.
+
+Implementation: one persistent OSQP problem per environment with variables
+``z = (a_v, a_omega, s_1 .. s_M)`` for ``M = max_rows`` and constraints
+
+* ``A_i a - s_i <= b_i``                (M rows; unused rows: zero coefficients, u = inf)
+* ``lo <= a <= hi``                     (2 rows)
+* ``0 <= s_i <= 0`` (hard) or ``0 <= s_i <= inf`` (soft)   (M rows)
+
+so steps 2 and 3 differ only in the slack upper bounds. Each projection only updates
+``q``, the a-coefficients of ``A`` (fixed sparsity pattern: an explicit entry for every
+row's two coefficients even when zero) and ``l``/``u``; ``P = diag(1, 1, lambda_safe ...)``
+changes only in :meth:`SafetyProjector.set_lambda_safe`. OSQP warm-starts from the
+previous solution (reset after an infeasible or failed solve). The hot path calls the
+osqp 1.x solver object directly (``OSQP._solver``) because the public wrappers cost
+more than the solve on this tiny problem; it falls back to the public API when that
+object is missing.
+
+:func:`project_torch` is a differentiable exact solver of the hard QP for batches of
+torch tensors (BarrierNet baseline, end-to-end training).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from .kinds import BOX, KINDS, kind_codes
+
+STATUSES: tuple[str, ...] = ("feasible", "projected", "relaxed", "fallback")
+"""Projection statuses; ``BatchRecord.status`` holds their index (``uint8``)."""
+FEASIBLE, PROJECTED, RELAXED, FALLBACK = range(4)
+
+_INF = 1e30  # OSQP_INFTY
+_POLISH_TOL = 1e-9  # feasibility tolerance of a polished candidate (absolute, per row)
+_BOX_G = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # G a <= (hi, -lo)
+
+
+# --------------------------------------------------------------------------------------
+# Records
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class ProjectionRecord:
+    """What one projection did.
+
+    ``active``/``slack`` have one entry per row passed (unused, padded rows: ``False``/0).
+    A row is *active* when it binds: ``A_i a_safe - b_i >= -active_tol`` for status
+    projected or relaxed (all ``False`` for feasible and fallback). ``slack`` is
+    ``max(A_i a_safe - b_i, 0)`` for status relaxed, else 0. ``max_violation`` is
+    ``max(0, max_i A_i a_safe - b_i)`` over the finite used rows. ``box_active`` marks the
+    components at a bound (projected / relaxed only). ``active_kinds`` names the kinds of
+    the active rows (when ``kinds`` were given) followed by ``"box"`` when a bound binds.
+    ``solve_time_us`` is the wall time of the solve stage (0 when none ran),
+    ``iterations`` the OSQP iterations (hard + soft), ``reason`` why a fallback happened
+    (``"invalid_constraints"``, ``"solver: <OSQP status>"``, ``"solver_error: ..."``).
+    """
+
+    status: str
+    was_safe: bool
+    a_raw: np.ndarray
+    a_safe: np.ndarray
+    active: np.ndarray
+    active_kinds: tuple[str, ...]
+    slack: np.ndarray
+    max_violation: float
+    box_active: np.ndarray
+    solve_time_us: float
+    iterations: int
+    reason: str = ""
+
+
+@dataclass
+class BatchRecord:
+    """Struct-of-arrays record of a batch projection (``records="arrays"``).
+
+    Same fields as :class:`ProjectionRecord`, stacked over the ``n`` members; ``status``
+    holds codes into :data:`STATUSES`, ``kinds`` the row kind codes (or ``None``),
+    ``reason`` a list of strings. :meth:`record` builds one member's
+    :class:`ProjectionRecord`.
+    """
+
+    status: np.ndarray
+    was_safe: np.ndarray
+    a_raw: np.ndarray
+    a_safe: np.ndarray
+    active: np.ndarray
+    slack: np.ndarray
+    max_violation: np.ndarray
+    box_active: np.ndarray
+    solve_time_us: np.ndarray
+    iterations: np.ndarray
+    kinds: np.ndarray | None = None
+    reason: list[str] = field(default_factory=list)
+
+    def status_names(self) -> list[str]:
+        return [STATUSES[c] for c in self.status]
+
+    def active_kinds(self, i: int) -> tuple[str, ...]:
+        return _active_kinds(self.active[i], None if self.kinds is None else self.kinds[i],
+                             bool(self.box_active[i].any()))
+
+    def record(self, i: int) -> ProjectionRecord:
+        return ProjectionRecord(
+            status=STATUSES[self.status[i]],
+            was_safe=bool(self.was_safe[i]),
+            a_raw=self.a_raw[i].copy(),
+            a_safe=self.a_safe[i].copy(),
+            active=self.active[i].copy(),
+            active_kinds=self.active_kinds(i),
+            slack=self.slack[i].copy(),
+            max_violation=float(self.max_violation[i]),
+            box_active=self.box_active[i].copy(),
+            solve_time_us=float(self.solve_time_us[i]),
+            iterations=int(self.iterations[i]),
+            reason=self.reason[i] if self.reason else "",
+        )
+
+
+def _active_kinds(active: np.ndarray, kinds: np.ndarray | None, box: bool) -> tuple[str, ...]:
+    names: list[str] = []
+    if kinds is not None and active.any():
+        names = [KINDS[k] for k in kinds[active]]
+    if box:
+        names.append(KINDS[BOX])
+    return tuple(names)
+
+
+# --------------------------------------------------------------------------------------
+# Argument checks
+# --------------------------------------------------------------------------------------
+
+
+def _check_lambda(x: Any) -> float:
+    try:
+        lam = float(x)
+    except (TypeError, ValueError):
+        raise ValueError(f"lambda_safe: expected a positive finite number, got {x!r}") from None
+    if not math.isfinite(lam) or lam <= 0.0:
+        raise ValueError(f"lambda_safe: expected a positive finite number, got {x!r}")
+    return lam
+
+
+def _check_vec2(x: Any, name: str) -> np.ndarray:
+    try:
+        v = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected 2 numbers, got {x!r}") from None
+    if v.shape != (2,):
+        raise ValueError(f"{name}: expected shape (2,), got {v.shape}")
+    return v
+
+
+def _check_box(lo: Any, hi: Any) -> tuple[np.ndarray, np.ndarray]:
+    lo_v, hi_v = _check_vec2(lo, "lo"), _check_vec2(hi, "hi")
+    if not (np.isfinite(lo_v).all() and np.isfinite(hi_v).all()):
+        raise ValueError(f"lo/hi: must be finite, got lo={lo_v}, hi={hi_v}")
+    if (lo_v > hi_v).any():
+        raise ValueError(f"lo: must be <= hi componentwise, got lo={lo_v}, hi={hi_v}")
+    return lo_v, hi_v
+
+
+def _check_a_raw(a_raw: Any) -> np.ndarray:
+    a = _check_vec2(a_raw, "a_raw")
+    if not np.isfinite(a).all():
+        raise ValueError(f"a_raw: must be finite (a policy bug?), got {a}")
+    return a
+
+
+# --------------------------------------------------------------------------------------
+# Exact 2-D polish
+# --------------------------------------------------------------------------------------
+
+
+def _enumerate_nearest(a_raw: np.ndarray, Gs: np.ndarray, hs: np.ndarray, G: np.ndarray,
+                       h: np.ndarray) -> np.ndarray | None:
+    """Nearest point to ``a_raw`` among the projections onto the lines of ``Gs a = hs``
+    and the intersections of pairs of them that satisfies every row of ``G a <= h``."""
+    nn = np.einsum("ij,ij->i", Gs, Gs)
+    ok = nn > 1e-24
+    t = (Gs @ a_raw - hs) / np.where(ok, nn, 1.0)
+    c1 = (a_raw - t[:, None] * Gs)[ok]
+    k = Gs.shape[0]
+    if k >= 2:
+        i, j = np.triu_indices(k, 1)
+        gi, gj = Gs[i], Gs[j]
+        det = gi[:, 0] * gj[:, 1] - gi[:, 1] * gj[:, 0]
+        okp = np.abs(det) > 1e-12 * np.sqrt(nn[i] * nn[j])
+        if okp.any():
+            d = det[okp]
+            gi, gj, hi_, hj = gi[okp], gj[okp], hs[i][okp], hs[j][okp]
+            c2 = np.empty((d.size, 2))
+            c2[:, 0] = (hi_ * gj[:, 1] - hj * gi[:, 1]) / d
+            c2[:, 1] = (gi[:, 0] * hj - gj[:, 0] * hi_) / d
+            c1 = np.concatenate((c1, c2))
+    if c1.shape[0] == 0:
+        return None
+    viol = (c1 @ G.T - h).max(axis=1)
+    feas = viol <= _POLISH_TOL * (1.0 + np.abs(h).max())
+    if not feas.any():
+        return None
+    d2 = ((c1 - a_raw) ** 2).sum(axis=1)
+    d2[~feas] = np.inf
+    return c1[int(np.argmin(d2))]
+
+
+def _small_candidates(a0: float, a1: float, rows: list[tuple[float, float, float]]
+                      ) -> list[tuple[float, float]]:
+    """Line projections and pairwise intersections for a few rows ``(g0, g1, h)``."""
+    out: list[tuple[float, float]] = []
+    for g0, g1, hh in rows:
+        nn = g0 * g0 + g1 * g1
+        if nn > 1e-24:
+            t = (g0 * a0 + g1 * a1 - hh) / nn
+            out.append((a0 - t * g0, a1 - t * g1))
+    k = len(rows)
+    for i in range(k):
+        g0, g1, hh = rows[i]
+        for j in range(i + 1, k):
+            f0, f1, ff = rows[j]
+            det = g0 * f1 - g1 * f0
+            if abs(det) > 1e-12 * math.sqrt((g0 * g0 + g1 * g1) * (f0 * f0 + f1 * f1)):
+                out.append(((hh * f1 - ff * g1) / det, (g0 * ff - f0 * hh) / det))
+    return out
+
+
+def _polish(a_raw: np.ndarray, G: np.ndarray, h: np.ndarray, x: np.ndarray, guard: float,
+            delta: float) -> np.ndarray | None:
+    """Exact optimum of the hard 2-D projection from an approximate one ``x``: the
+    candidates of the rows nearly tight at ``x`` first, all rows if that fails."""
+    r = G @ x - h
+    S = np.flatnonzero(r >= -delta)
+    if 0 < S.size <= 6:
+        a0, a1 = float(a_raw[0]), float(a_raw[1])
+        cands = _small_candidates(a0, a1, [(float(G[i, 0]), float(G[i, 1]), float(h[i]))
+                                           for i in S])
+        if cands:
+            C = np.array(cands)
+            viol = (C @ G.T - h).max(axis=1)
+            d2 = (C[:, 0] - a0) ** 2 + (C[:, 1] - a1) ** 2
+            d2[viol > _POLISH_TOL * (1.0 + np.abs(h).max())] = np.inf
+            best = int(np.argmin(d2))
+            dx = math.hypot(float(x[0]) - a0, float(x[1]) - a1)
+            if math.isfinite(d2[best]) and math.sqrt(d2[best]) <= dx + guard:
+                return C[best]
+    return _enumerate_nearest(a_raw, G, h, G, h)
+
+
+# --------------------------------------------------------------------------------------
+# Single environment
+# --------------------------------------------------------------------------------------
+
+
+class SafetyProjector:
+    """Persistent OSQP safety projection for one environment (see the module docstring).
+
+    ``tol`` is the feasibility tolerance of the fast path (step 1), ``active_tol`` the
+    tolerance for calling a row active, ``eps`` OSQP's ``eps_abs`` = ``eps_rel``.
+    ``counters`` counts the statuses returned.
+    """
+
+    def __init__(self, max_rows: int = 32, lambda_safe: float = 1.0,
+                 lo: Sequence[float] = (-1.0, -1.0), hi: Sequence[float] = (1.0, 1.0),
+                 fallback: Sequence[float] = (0.0, 0.0), eps: float = 1e-5,
+                 max_iter: int = 4000, tol: float = 1e-9, active_tol: float = 1e-6) -> None:
+        if isinstance(max_rows, bool) or not isinstance(max_rows, (int, np.integer)) \
+                or max_rows < 0:
+            raise ValueError(f"max_rows: expected a non-negative int, got {max_rows!r}")
+        self.max_rows = M = int(max_rows)
+        self.lambda_safe = _check_lambda(lambda_safe)
+        self.lo, self.hi = _check_box(lo, hi)
+        fb = _check_vec2(fallback, "fallback")
+        if not np.isfinite(fb).all():
+            raise ValueError(f"fallback: must be finite, got {fb}")
+        self.fallback = fb
+        if not (math.isfinite(eps) and eps > 0):
+            raise ValueError(f"eps: expected a positive number, got {eps!r}")
+        if int(max_iter) < 1:
+            raise ValueError(f"max_iter: expected >= 1, got {max_iter!r}")
+        for nm, v in (("tol", tol), ("active_tol", active_tol)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{nm}: expected a non-negative number, got {v!r}")
+        self.eps, self.max_iter = float(eps), int(max_iter)
+        self.tol, self.active_tol = float(tol), float(active_tol)
+        self.counters: dict[str, int] = {s: 0 for s in STATUSES}
+
+        n, m = 2 + M, 2 * M + 2
+        # A in CSC with an explicit, fixed pattern. Column 0: rows 0..M-1 (a_v coefs) and
+        # box row M; column 1: rows 0..M-1 and box row M+1; column 2+i: row i (-1) and
+        # slack-bound row M+2+i (+1). Setup values are nonzero so no entry is dropped.
+        rows0 = np.r_[np.arange(M), M]
+        rows1 = np.r_[np.arange(M), M + 1]
+        slack_rows = np.stack([np.arange(M), M + 2 + np.arange(M)], axis=1).ravel()
+        indices = np.concatenate([rows0, rows1, slack_rows]).astype(np.int64)
+        indptr = np.r_[0, M + 1, 2 * M + 2, 2 * M + 2 + 2 * np.arange(1, M + 1)].astype(np.int64)
+        data = np.concatenate([np.ones(M + 1), np.ones(M + 1), np.tile([-1.0, 1.0], M)])
+        self._Ax = data.copy()
+        self._ix0 = np.arange(M)  # positions of the a_v coefficients of rows 0..M-1
+        self._ix1 = M + 1 + np.arange(M)  # positions of the a_omega coefficients
+        self._Ax[self._ix0] = 0.0
+        self._Ax[self._ix1] = 0.0
+        Amat = sp.csc_matrix((data, indices, indptr), shape=(m, n))
+        P = sp.csc_matrix((np.r_[1.0, 1.0, np.full(M, self.lambda_safe)],
+                           np.arange(n), np.arange(n + 1)), shape=(n, n))
+        self._l = np.r_[np.full(M, -_INF), self.lo, np.zeros(M)]
+        self._u = np.r_[np.full(M, _INF), self.hi, np.zeros(M)]
+        self._q = np.zeros(n)
+        self._n, self._m = n, m
+        self._solver = osqp.OSQP()
+        self._solver.setup(P, self._q, Amat, self._l, self._u, verbose=False,
+                           polishing=False, eps_abs=self.eps, eps_rel=self.eps,
+                           max_iter=self.max_iter, warm_starting=True)
+        self._raw = getattr(self._solver, "_solver", None)
+        self._push(Ax=self._Ax)
+        self._box_key = (float(self.lo[0]), float(self.lo[1]), float(self.hi[0]),
+                         float(self.hi[1]))
+        self._need_reset = False
+
+    # -- OSQP plumbing -------------------------------------------------------------
+
+    def _push(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
+              u: np.ndarray | None = None, Ax: np.ndarray | None = None,
+              Px: np.ndarray | None = None) -> None:
+        if self._raw is not None:
+            if q is not None or l is not None or u is not None:
+                self._raw.update_data_vec(q=q, l=l, u=u)
+            if Ax is not None or Px is not None:
+                self._raw.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+        else:  # pragma: no cover - other osqp layouts
+            kw = {k: v for k, v in (("q", q), ("l", l), ("u", u), ("Ax", Ax), ("Px", Px))
+                  if v is not None}
+            self._solver.update(**kw)
+
+    def _run(self) -> tuple[str, np.ndarray, int]:
+        if self._raw is not None:
+            self._raw.solve()
+            info = self._raw.info
+            return info.status, self._raw.solution.x, int(info.iter)
+        res = self._solver.solve(raise_error=False)  # pragma: no cover
+        return res.info.status, res.x, int(res.info.iter)  # pragma: no cover
+
+    def _warm(self, x: np.ndarray) -> None:
+        if self._raw is not None:
+            self._raw.warm_start(x, np.zeros(self._m))
+        else:  # pragma: no cover
+            self._solver.warm_start(x=x, y=np.zeros(self._m))
+
+    def set_lambda_safe(self, x: float) -> None:
+        """Change the soft-QP penalty (updates ``P`` in place, no re-setup)."""
+        lam = _check_lambda(x)
+        if lam != self.lambda_safe:
+            self.lambda_safe = lam
+            self._push(Px=np.r_[1.0, 1.0, np.full(self.max_rows, lam)])
+
+    def reset_counters(self) -> None:
+        self.counters = {s: 0 for s in STATUSES}
+
+    # -- core --------------------------------------------------------------------------
+
+    def _solve(self, a_raw: np.ndarray, G: np.ndarray, h: np.ndarray, lo: np.ndarray,
+               hi: np.ndarray) -> tuple[np.ndarray, int, str, int]:
+        """Steps 2-4 on the used rows ``G a <= h`` (finite, ``a_raw`` infeasible).
+        Returns ``(a, status code, reason, iterations)``."""
+        M, k = self.max_rows, G.shape[0]
+        key = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+        l_new = None
+        if key != self._box_key:
+            self._l[M:M + 2] = lo
+            self._u[M:M + 2] = hi
+            l_new = self._l
+            self._box_key = key
+        Ax = self._Ax
+        Ax[self._ix0[:k]] = G[:, 0]
+        Ax[self._ix1[:k]] = G[:, 1]
+        Ax[self._ix0[k:]] = 0.0
+        Ax[self._ix1[k:]] = 0.0
+        u = self._u
+        u[:k] = h
+        u[k:M] = _INF
+        u[M + 2:] = 0.0  # hard
+        q = self._q
+        q[:2] = -a_raw
+        iters = 0
+        try:
+            self._push(q=q, l=l_new, u=u, Ax=Ax)
+            if self._need_reset:
+                self._warm(np.r_[np.clip(a_raw, lo, hi), np.zeros(M)])
+                self._need_reset = False
+            status, x, it = self._run()
+            iters += it
+            if status in ("solved", "solved inaccurate"):
+                a = np.clip(x[:2], lo, hi)
+                Gb = np.concatenate((G, _BOX_G))
+                hb = np.concatenate((h, hi, -lo))
+                c = _polish(a_raw, Gb, hb, a, guard=100.0 * self.eps + 1e-9,
+                            delta=max(1e-3, 100.0 * self.eps))
+                if c is not None:
+                    return np.clip(c, lo, hi), PROJECTED, "", iters
+                viol = float((G @ a - h).max()) if k else 0.0
+                if status == "solved" or viol <= 10.0 * self.eps:
+                    return a, PROJECTED, "", iters
+                status = "primal infeasible"  # an inaccurate answer that violates: relax
+            if status not in ("primal infeasible", "primal infeasible inaccurate"):
+                # OSQP stalled (typically a sliver-thin feasible set). Exhaustive
+                # enumeration decides exactly: a feasible candidate is the optimum.
+                self._need_reset = True
+                c = _enumerate_nearest(a_raw, np.concatenate((G, _BOX_G)),
+                                       np.concatenate((h, hi, -lo)),
+                                       np.concatenate((G, _BOX_G)),
+                                       np.concatenate((h, hi, -lo)))
+                if c is not None:
+                    return np.clip(c, lo, hi), PROJECTED, f"enumerated after: {status}", iters
+            # Soft QP: same problem, slack upper bounds +inf.
+            u[M + 2:] = _INF
+            self._push(u=u)
+            a0 = np.clip(a_raw, lo, hi)
+            s0 = np.zeros(M)
+            if k:
+                s0[:k] = np.maximum(G @ a0 - h, 0.0)
+            self._warm(np.r_[a0, s0])
+            status, x, it = self._run()
+            iters += it
+            if status in ("solved", "solved inaccurate") and np.isfinite(x[:2]).all():
+                return np.clip(x[:2], lo, hi), RELAXED, "", iters
+            self._need_reset = True
+            return self._fallback(lo, hi), FALLBACK, f"solver: {status} (soft QP)", iters
+        except Exception as exc:  # noqa: BLE001 - never raise in a training loop
+            self._need_reset = True
+            return self._fallback(lo, hi), FALLBACK, f"solver_error: {exc}", iters
+
+    def _fallback(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return np.clip(self.fallback, lo, hi)
+
+    def _rows(self, A: Any, b: Any, count: Any, mask: Any) -> tuple[np.ndarray, np.ndarray,
+                                                                    np.ndarray | None]:
+        A_ = np.asarray(A, dtype=np.float64)
+        b_ = np.asarray(b, dtype=np.float64)
+        if A_.size == 0 and A_.ndim <= 2 and b_.size == 0:
+            A_ = A_.reshape(0, 2)
+            b_ = b_.reshape(0)
+        if A_.ndim != 2 or A_.shape[1] != 2:
+            raise ValueError(f"A: expected shape (m, 2), got {A_.shape}")
+        m = A_.shape[0]
+        if b_.shape != (m,):
+            raise ValueError(f"b: expected shape ({m},), got {b_.shape}")
+        if m > self.max_rows:
+            raise ValueError(f"A: {m} rows exceed max_rows={self.max_rows}")
+        used = None
+        if count is not None and mask is not None:
+            raise ValueError("count/mask: give at most one of them")
+        if count is not None:
+            c = int(count)
+            if not 0 <= c <= m:
+                raise ValueError(f"count: expected 0..{m}, got {count!r}")
+            if c < m:
+                used = np.zeros(m, dtype=bool)
+                used[:c] = True
+        elif mask is not None:
+            used = np.asarray(mask, dtype=bool)
+            if used.shape != (m,):
+                raise ValueError(f"mask: expected shape ({m},), got {used.shape}")
+        return A_, b_, used
+
+    def project(self, a_raw: Any, A: Any, b: Any, kinds: Any = None, lo: Any = None,
+                hi: Any = None, *, count: int | None = None,
+                mask: Any = None) -> tuple[np.ndarray, ProjectionRecord]:
+        """Safe action for ``a_raw`` under the rows ``A a <= b`` and the box.
+
+        ``A`` is ``(m, 2)``, ``b`` ``(m,)`` with ``m <= max_rows``; ``count`` (the first
+        rows are used) or ``mask`` (bool per row) marks padded rows as unused. ``kinds``
+        are names or codes per row. ``lo``/``hi`` override the box for this call.
+        Returns ``(a_safe, record)``; ``a_safe`` is a new float64 array of shape (2,).
+        """
+        a = _check_a_raw(a_raw)
+        A_, b_, used = self._rows(A, b, count, mask)
+        m = A_.shape[0]
+        kc = None if kinds is None else kind_codes(kinds, m)
+        if lo is None and hi is None:
+            lo_v, hi_v = self.lo, self.hi
+        else:
+            lo_v, hi_v = _check_box(self.lo if lo is None else lo, self.hi if hi is None else hi)
+        G, h = (A_, b_) if used is None else (A_[used], b_[used])
+
+        if not (np.isfinite(G).all() and np.isfinite(h).all()):
+            out = self._fallback(lo_v, hi_v)
+            return out, self._record(FALLBACK, False, a, out, A_, b_, used, kc, lo_v, hi_v,
+                                     0.0, 0, "invalid_constraints")
+        r = G @ a - h
+        if (r.size == 0 or r.max() <= self.tol) and (a >= lo_v).all() and (a <= hi_v).all():
+            out = a.copy()
+            return out, self._record(FEASIBLE, True, a, out, A_, b_, used, kc, lo_v, hi_v,
+                                     0.0, 0, "")
+        t0 = time.perf_counter()
+        out, st, reason, iters = self._solve(a, G, h, lo_v, hi_v)
+        dt = (time.perf_counter() - t0) * 1e6
+        return out, self._record(st, False, a, out, A_, b_, used, kc, lo_v, hi_v, dt, iters,
+                                 reason)
+
+    def _record(self, st: int, was_safe: bool, a: np.ndarray, out: np.ndarray, A: np.ndarray,
+                b: np.ndarray, used: np.ndarray | None, kc: np.ndarray | None, lo: np.ndarray,
+                hi: np.ndarray, dt: float, iters: int, reason: str) -> ProjectionRecord:
+        self.counters[STATUSES[st]] += 1
+        m = A.shape[0]
+        with np.errstate(invalid="ignore"):
+            r = A @ out - b if m else np.zeros(0)
+        ok = np.isfinite(r)
+        if used is not None:
+            ok &= used
+        rv = np.where(ok, r, -np.inf)
+        max_violation = max(0.0, float(rv.max())) if m else 0.0
+        if st in (PROJECTED, RELAXED):
+            active = rv >= -self.active_tol
+            box_active = (out <= lo + self.active_tol) | (out >= hi - self.active_tol)
+        else:
+            active = np.zeros(m, dtype=bool)
+            box_active = np.zeros(2, dtype=bool)
+        slack = np.maximum(rv, 0.0) if st == RELAXED else np.zeros(m)
+        return ProjectionRecord(
+            status=STATUSES[st], was_safe=was_safe, a_raw=a, a_safe=out.copy(), active=active,
+            active_kinds=_active_kinds(active, kc, bool(box_active.any())), slack=slack,
+            max_violation=max_violation, box_active=box_active, solve_time_us=dt,
+            iterations=iters, reason=reason)
+
+
+# --------------------------------------------------------------------------------------
+# Batch
+# --------------------------------------------------------------------------------------
+
+
+class BatchProjector:
+    """``n`` persistent :class:`SafetyProjector` s (one per environment) behind a
+    vectorised feasibility check: only the members whose raw action is unsafe call OSQP.
+    Keyword arguments are those of :class:`SafetyProjector`."""
+
+    def __init__(self, n: int, **kwargs: Any) -> None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n: expected a positive int, got {n!r}")
+        self.n = int(n)
+        self.projectors = [SafetyProjector(**kwargs) for _ in range(self.n)]
+        p0 = self.projectors[0]
+        self.max_rows, self.lo, self.hi = p0.max_rows, p0.lo, p0.hi
+        self.tol, self.active_tol, self.fallback = p0.tol, p0.active_tol, p0.fallback
+        self.counters: dict[str, int] = {s: 0 for s in STATUSES}
+
+    @property
+    def lambda_safe(self) -> float:
+        return self.projectors[0].lambda_safe
+
+    def set_lambda_safe(self, x: float) -> None:
+        _check_lambda(x)
+        for p in self.projectors:
+            p.set_lambda_safe(x)
+
+    def reset_counters(self) -> None:
+        self.counters = {s: 0 for s in STATUSES}
+
+    def project(self, a_raw: Any, A: Any, b: Any, counts: Any = None, mask: Any = None,
+                kinds: Any = None, lo: Any = None, hi: Any = None,
+                records: str = "list") -> tuple[np.ndarray, Any]:
+        """Project ``a_raw`` ``(n, 2)`` under ``A`` ``(n, M, 2)``, ``b`` ``(n, M)``.
+
+        ``counts`` ``(n,)`` (first rows used) or ``mask`` ``(n, M)`` bool marks the used
+        rows (default: all); ``kinds`` ``(n, M)`` codes. ``lo``/``hi``: ``(2,)`` for the
+        whole batch. ``records="list"`` gives a list of :class:`ProjectionRecord`,
+        ``"arrays"`` one :class:`BatchRecord` (cheaper). Feasible members get their raw
+        action back bitwise and ``solve_time_us = 0``.
+        """
+        n = self.n
+        a = np.asarray(a_raw, dtype=np.float64)
+        if a.shape != (n, 2):
+            raise ValueError(f"a_raw: expected shape ({n}, 2), got {a.shape}")
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+            raise ValueError(f"a_raw: non-finite actions at members {bad.tolist()} "
+                             "(a policy bug?)")
+        A_ = np.asarray(A, dtype=np.float64)
+        b_ = np.asarray(b, dtype=np.float64)
+        if A_.ndim != 3 or A_.shape[0] != n or A_.shape[2] != 2:
+            raise ValueError(f"A: expected shape ({n}, M, 2), got {A_.shape}")
+        M = A_.shape[1]
+        if M > self.max_rows:
+            raise ValueError(f"A: {M} rows exceed max_rows={self.max_rows}")
+        if b_.shape != (n, M):
+            raise ValueError(f"b: expected shape ({n}, {M}), got {b_.shape}")
+        if counts is not None and mask is not None:
+            raise ValueError("counts/mask: give at most one of them")
+        if counts is not None:
+            c = np.asarray(counts)
+            if c.shape != (n,) or c.dtype.kind not in "iu" or (c < 0).any() or (c > M).any():
+                raise ValueError(f"counts: expected {n} ints in 0..{M}")
+            used = np.arange(M)[None, :] < c[:, None]
+        elif mask is not None:
+            used = np.asarray(mask, dtype=bool)
+            if used.shape != (n, M):
+                raise ValueError(f"mask: expected shape ({n}, {M}), got {used.shape}")
+        else:
+            used = np.ones((n, M), dtype=bool)
+        kc = None
+        if kinds is not None:
+            kc = np.asarray(kinds)
+            if kc.shape != (n, M):
+                raise ValueError(f"kinds: expected shape ({n}, {M}), got {kc.shape}")
+            if kc.dtype.kind not in "iu" or (kc.size and (kc.min() < 0 or kc.max() >= len(KINDS))):
+                raise ValueError(f"kinds: expected codes in 0..{len(KINDS) - 1}")
+            kc = kc.astype(np.uint8)
+        if lo is None and hi is None:
+            lo_v, hi_v = self.lo, self.hi
+        else:
+            lo_v, hi_v = _check_box(self.lo if lo is None else lo, self.hi if hi is None else hi)
+
+        # Vectorised step 1 (and the invalid-row check).
+        finite = np.isfinite(A_).all(axis=2) & np.isfinite(b_)
+        invalid = (used & ~finite).any(axis=1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            r = np.einsum("nmk,nk->nm", A_, a) - b_
+        rv = np.where(used & finite, r, -np.inf)
+        rmax = rv.max(axis=1) if M else np.full(n, -np.inf)
+        in_box = ((a >= lo_v) & (a <= hi_v)).all(axis=1)
+        safe = (rmax <= self.tol) & in_box & ~invalid
+
+        out = a.copy()
+        status = np.zeros(n, dtype=np.uint8)
+        iters = np.zeros(n, dtype=np.int64)
+        times = np.zeros(n)
+        reason = [""] * n
+        fb = np.clip(self.fallback, lo_v, hi_v)
+        for i in np.flatnonzero(invalid):
+            out[i] = fb
+            status[i] = FALLBACK
+            reason[i] = "invalid_constraints"
+        for i in np.flatnonzero(~safe & ~invalid):
+            u = used[i]
+            G, h = A_[i][u], b_[i][u]
+            t0 = time.perf_counter()
+            x, st, why, it = self.projectors[i]._solve(a[i], G, h, lo_v, hi_v)
+            times[i] = (time.perf_counter() - t0) * 1e6
+            out[i], status[i], reason[i], iters[i] = x, st, why, it
+        for st in range(4):
+            cnt = int((status == st).sum())
+            if cnt:
+                self.counters[STATUSES[st]] += cnt
+                # keep the members' own counters in step too
+        for i in range(n):
+            self.projectors[i].counters[STATUSES[status[i]]] += 1
+
+        # Records (vectorised).
+        solved = (status == PROJECTED) | (status == RELAXED)
+        with np.errstate(invalid="ignore", over="ignore"):
+            ro = np.einsum("nmk,nk->nm", A_, out) - b_
+        rvo = np.where(used & finite, ro, -np.inf)
+        maxv = np.maximum(rvo.max(axis=1), 0.0) if M else np.zeros(n)
+        active = (rvo >= -self.active_tol) & solved[:, None]
+        box_active = ((out <= lo_v + self.active_tol) | (out >= hi_v - self.active_tol)) \
+            & solved[:, None]
+        slack = np.where((status == RELAXED)[:, None], np.maximum(rvo, 0.0), 0.0)
+        rec = BatchRecord(status=status, was_safe=safe, a_raw=a, a_safe=out.copy(),
+                          active=active, slack=slack, max_violation=maxv,
+                          box_active=box_active, solve_time_us=times, iterations=iters,
+                          kinds=kc, reason=reason)
+        if records == "arrays":
+            return out, rec
+        if records != "list":
+            raise ValueError(f"records: expected 'list' or 'arrays', got {records!r}")
+        return out, [rec.record(i) for i in range(n)]
+
+
+# --------------------------------------------------------------------------------------
+# Differentiable exact projection (torch)
+# --------------------------------------------------------------------------------------
+
+
+def project_torch(a_raw: Any, A: Any, b: Any, mask: Any = None, lo: Any = (-1.0, -1.0),
+                  hi: Any = (1.0, 1.0), *, fallback: Any = (0.0, 0.0), tol: float | None = None,
+                  return_feasible: bool = False) -> Any:
+    """Exact, differentiable solution of the hard QP for a batch of torch tensors.
+
+    ``a_raw`` ``(B, 2)``, ``A`` ``(B, M, 2)``, ``b`` ``(B, M)``, ``mask`` ``(B, M)`` bool
+    (used rows; default all), ``lo``/``hi`` ``(2,)`` or ``(B, 2)``. With 2 variables the
+    optimum is ``a_raw`` (if feasible), the projection onto one constraint line, or the
+    intersection of two (the 4 box faces are rows too): all candidates are built in closed
+    form in a batched way and the feasible one nearest ``a_raw`` is kept (feasibility
+    within ``tol * (1 + |b|)``, default 1e-9 in float64, 1e-5 otherwise). Gradients flow
+    through the chosen candidate's closed form (w.r.t. ``a_raw``, ``A``, ``b``, ``lo``,
+    ``hi``); they are those of the exact solution wherever the active set is locally
+    constant. Members with no feasible candidate (contradictory rows, or non-finite rows)
+    get the fallback action clipped into the box, with zero gradient; pass
+    ``return_feasible=True`` to also get the ``(B,)`` bool tensor of solved members.
+    """
+    import torch
+
+    a_raw = torch.as_tensor(a_raw)
+    dtype, dev = a_raw.dtype, a_raw.device
+    if not dtype.is_floating_point:
+        a_raw = a_raw.to(torch.get_default_dtype())
+        dtype = a_raw.dtype
+    A = torch.as_tensor(A, dtype=dtype, device=dev)
+    b = torch.as_tensor(b, dtype=dtype, device=dev)
+    if a_raw.ndim != 2 or a_raw.shape[1] != 2:
+        raise ValueError(f"a_raw: expected shape (B, 2), got {tuple(a_raw.shape)}")
+    B = a_raw.shape[0]
+    if A.ndim != 3 or A.shape[0] != B or A.shape[2] != 2:
+        raise ValueError(f"A: expected shape ({B}, M, 2), got {tuple(A.shape)}")
+    M = A.shape[1]
+    if tuple(b.shape) != (B, M):
+        raise ValueError(f"b: expected shape ({B}, {M}), got {tuple(b.shape)}")
+    if mask is None:
+        mask = torch.ones(B, M, dtype=torch.bool, device=dev)
+    else:
+        mask = torch.as_tensor(mask, dtype=torch.bool, device=dev)
+        if tuple(mask.shape) != (B, M):
+            raise ValueError(f"mask: expected shape ({B}, {M}), got {tuple(mask.shape)}")
+    lo_t = torch.as_tensor(lo, dtype=dtype, device=dev).expand(B, 2)
+    hi_t = torch.as_tensor(hi, dtype=dtype, device=dev).expand(B, 2)
+    if bool((lo_t > hi_t).any()):
+        raise ValueError("lo: must be <= hi componentwise")
+    if tol is None:
+        tol = 1e-9 if dtype == torch.float64 else 1e-5
+
+    box_G = torch.tensor([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]], dtype=dtype,
+                         device=dev).expand(B, 4, 2)
+    G = torch.cat([A, box_G], dim=1)  # (B, K, 2)
+    h = torch.cat([b, hi_t, -lo_t], dim=1)  # (B, K)
+    finite_row = torch.isfinite(G).all(-1) & torch.isfinite(h)
+    valid = torch.cat([mask, torch.ones(B, 4, dtype=torch.bool, device=dev)], dim=1)
+    broken = (valid & ~finite_row).any(1)
+    # Unused (or broken) rows become 0 a <= 1: always satisfied, never a candidate.
+    G = torch.where(valid[..., None] & finite_row[..., None], G, torch.zeros_like(G))
+    h = torch.where(valid & finite_row, h, torch.ones_like(h))
+    K = G.shape[1]
+
+    nn = (G * G).sum(-1)  # (B, K)
+    okl = valid & (nn > 1e-24)
+    t = ((G * a_raw[:, None, :]).sum(-1) - h) / torch.where(okl, nn, torch.ones_like(nn))
+    c1 = a_raw[:, None, :] - t[..., None] * G  # (B, K, 2)
+    ii, jj = torch.triu_indices(K, K, 1, device=dev)
+    gi, gj, hi_, hj = G[:, ii], G[:, jj], h[:, ii], h[:, jj]
+    det = gi[..., 0] * gj[..., 1] - gi[..., 1] * gj[..., 0]
+    okp = okl[:, ii] & okl[:, jj] & (det.abs() > 1e-12 * torch.sqrt(nn[:, ii] * nn[:, jj]))
+    det_s = torch.where(okp, det, torch.ones_like(det))
+    c2 = torch.stack([(hi_ * gj[..., 1] - hj * gi[..., 1]) / det_s,
+                      (gi[..., 0] * hj - gj[..., 0] * hi_) / det_s], dim=-1)
+    C = torch.cat([a_raw[:, None, :], c1, c2], dim=1)  # (B, 1 + K + K(K-1)/2, 2)
+    okc = torch.cat([torch.ones(B, 1, dtype=torch.bool, device=dev), okl, okp], dim=1)
+
+    with torch.no_grad():
+        Cd, Gd, hd = C.detach(), G.detach(), h.detach()
+        viol = (torch.einsum("bck,bmk->bcm", Cd, Gd) - hd[:, None, :]
+                - tol * (1.0 + hd.abs())[:, None, :]).amax(-1)
+        feas = okc & (viol <= 0) & torch.isfinite(Cd).all(-1)
+        d2 = ((Cd - a_raw.detach()[:, None, :]) ** 2).sum(-1)
+        d2 = torch.where(feas, d2, torch.full_like(d2, math.inf))
+        best = d2.argmin(1)
+        solved = feas.any(1) & ~broken
+    out = C.gather(1, best[:, None, None].expand(B, 1, 2))[:, 0]
+    fb = torch.as_tensor(fallback, dtype=dtype, device=dev).expand(B, 2)
+    fb = torch.minimum(torch.maximum(fb, lo_t.detach()), hi_t.detach())
+    out = torch.where(solved[:, None], out, fb)
+    return (out, solved) if return_feasible else out
