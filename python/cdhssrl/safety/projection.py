@@ -528,10 +528,15 @@ class SafetyProjector:
             return out, self._record(FALLBACK, False, a, out, A_, b_, used, kc, lo_v, hi_v,
                                      0.0, 0, "invalid_constraints")
         r = G @ a - h
-        if (r.size == 0 or r.max() <= self.tol) and (a >= lo_v).all() and (a <= hi_v).all():
+        rmax = float(r.max()) if r.size else -math.inf
+        if rmax <= self.tol and lo_v[0] <= a[0] <= hi_v[0] and lo_v[1] <= a[1] <= hi_v[1]:
             out = a.copy()
-            return out, self._record(FEASIBLE, True, a, out, A_, b_, used, kc, lo_v, hi_v,
-                                     0.0, 0, "")
+            self.counters["feasible"] += 1
+            return out, ProjectionRecord(
+                status="feasible", was_safe=True, a_raw=a, a_safe=out.copy(),
+                active=np.zeros(m, dtype=bool), active_kinds=(), slack=np.zeros(m),
+                max_violation=max(0.0, rmax), box_active=np.zeros(2, dtype=bool),
+                solve_time_us=0.0, iterations=0)
         t0 = time.perf_counter()
         out, st, reason, iters = self._solve(a, G, h, lo_v, hi_v)
         dt = (time.perf_counter() - t0) * 1e6

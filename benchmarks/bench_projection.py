@@ -1,0 +1,179 @@
+#!/usr/bin/env python3
+"""Safety projection benchmark: SafetyProjector / BatchProjector vs cvxpy.
+
+Run (from the repository root; needs the ``bench`` extra for cvxpy)::
+
+    PYTHONPATH=python python benchmarks/bench_projection.py [--problems 2000] [--out FILE]
+
+Problems: 4-16 rows with random normals, every row passing near a point of the inner
+box (so lines cross the action box), about half of the raw actions infeasible.
+Reported (median and p90 microseconds per projection, all in the same run):
+
+* single env, feasible fast path and solve path separately (``max_rows`` 32 and 16);
+* batched per-environment cost at N = 1, 8, 64, 256 (mixed feasible / infeasible);
+* cvxpy on the same solve-path problems with Parameters (compiled once): OSQP backend
+  and cvxpy's default solver.
+
+Writes JSON (``--out``, default ``out/bench/projection.json``) and prints Markdown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cdhssrl.safety import BatchProjector, SafetyProjector
+
+
+def make_problems(n: int, seed: int, mmin: int = 4, mmax: int = 16):
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        m = int(rng.integers(mmin, mmax + 1))
+        th = rng.uniform(0, 2 * np.pi, m)
+        A = np.c_[np.cos(th), np.sin(th)]
+        p = rng.uniform(-0.4, 0.4, 2)
+        b = A @ p + rng.uniform(0.4, 1.4, m)
+        a = rng.uniform(-1, 1, 2)
+        out.append((a, A, b))
+    return out
+
+
+def stats(ts):
+    ts = np.asarray(ts) * 1e6
+    return {"median_us": float(np.median(ts)), "p90_us": float(np.percentile(ts, 90)),
+            "n": int(ts.size)}
+
+
+def bench_single(probs, max_rows):
+    p = SafetyProjector(max_rows=max_rows)
+    for a, A, b in probs[:50]:
+        p.project(a, A, b)
+    feas, solve = [], []
+    for a, A, b in probs:
+        t = time.perf_counter()
+        _, rec = p.project(a, A, b)
+        dt = time.perf_counter() - t
+        (feas if rec.status == "feasible" else solve).append(dt)
+    return {"feasible": stats(feas), "solve": stats(solve), "statuses": dict(p.counters)}
+
+
+def bench_batch(probs, n, reps, max_rows=16):
+    bp = BatchProjector(n, max_rows=max_rows)
+    per_env = []
+    k = 0
+    for _ in range(reps):
+        a = np.zeros((n, 2))
+        A = np.zeros((n, max_rows, 2))
+        b = np.zeros((n, max_rows))
+        c = np.zeros(n, dtype=np.int64)
+        for i in range(n):
+            ai, Ai, bi = probs[k % len(probs)]
+            k += 1
+            a[i], A[i, :len(bi)], b[i, :len(bi)], c[i] = ai, Ai, bi, len(bi)
+        t = time.perf_counter()
+        bp.project(a, A, b, counts=c, records="arrays")
+        per_env.append((time.perf_counter() - t) / n)
+    return stats(per_env)
+
+
+def bench_cvxpy(probs, solver, max_rows=16):
+    import cvxpy as cp
+
+    x = cp.Variable(2)
+    Ap = cp.Parameter((max_rows, 2))
+    bp = cp.Parameter(max_rows)
+    ap = cp.Parameter(2)
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(x - ap)), [Ap @ x <= bp, x >= -1, x <= 1])
+    ts = []
+    for j, (a, A, b) in enumerate(probs):
+        Af = np.zeros((max_rows, 2))
+        bf = np.full(max_rows, 1e6)  # padded rows: 0 <= 1e6
+        Af[:len(b)], bf[:len(b)] = A, b
+        t = time.perf_counter()
+        Ap.value, bp.value, ap.value = Af, bf, a
+        if solver is None:
+            prob.solve()
+        elif solver == "CLARABEL":
+            prob.solve(solver=solver)
+        else:
+            prob.solve(solver=solver, eps_abs=1e-5, eps_rel=1e-5, polish=False)
+        dt = time.perf_counter() - t
+        if j >= 20:
+            ts.append(dt)
+    return stats(ts), prob.solver_stats.solver_name
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--problems", type=int, default=2000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="out/bench/projection.json")
+    args = ap.parse_args()
+    probs = make_problems(args.problems, args.seed)
+    infeasible = [pr for pr in probs if np.any(pr[1] @ pr[0] - pr[2] > 1e-9)]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, check=False).stdout.strip()
+    except OSError:
+        commit = ""
+    res = {"date": time.strftime("%Y-%m-%d %H:%M:%S %z"), "commit": commit,
+           "python": sys.version.split()[0], "machine": platform.processor() or platform.machine(),
+           "cpus": os.cpu_count(), "problems": len(probs),
+           "infeasible_fraction": len(infeasible) / len(probs)}
+    res["single_M32"] = bench_single(probs, 32)
+    res["single_M16"] = bench_single(probs, 16)
+    res["batch_M16"] = {str(n): bench_batch(probs, n, max(8, 2048 // n)) for n in (1, 8, 64, 256)}
+    cv = {}
+    try:
+        import cvxpy  # noqa: F401
+
+        sub = infeasible[: min(len(infeasible), 600)]
+        s, name = bench_cvxpy(sub, "OSQP")
+        cv["osqp"] = {**s, "solver": name}
+        s, name = bench_cvxpy(sub, None)
+        cv["default"] = {**s, "solver": name}
+        import cvxpy as cp
+
+        if "CLARABEL" in cp.installed_solvers() and name != "CLARABEL":
+            s, name = bench_cvxpy(sub, "CLARABEL")
+            cv["clarabel"] = {**s, "solver": name}
+    except ImportError:
+        cv["error"] = "cvxpy not installed (pip install .[bench])"
+    res["cvxpy_M16_solve_path"] = cv
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(res, indent=2))
+
+    s32, s16 = res["single_M32"], res["single_M16"]
+    print(f"# Safety projection ({res['date']}, commit {commit}, {len(probs)} problems, "
+          f"{100 * res['infeasible_fraction']:.0f}% infeasible)\n")
+    print("| case | median us | p90 us | n |\n|---|---:|---:|---:|")
+    for lbl, d in (("single M=32 feasible fast path", s32["feasible"]),
+                   ("single M=32 solve path", s32["solve"]),
+                   ("single M=16 feasible fast path", s16["feasible"]),
+                   ("single M=16 solve path", s16["solve"])):
+        print(f"| {lbl} | {d['median_us']:.1f} | {d['p90_us']:.1f} | {d['n']} |")
+    for n, d in res["batch_M16"].items():
+        print(f"| batch M=16 N={n}, per env | {d['median_us']:.1f} | {d['p90_us']:.1f} | "
+              f"{d['n']} |")
+    for k, d in cv.items():
+        if k != "error":
+            print(f"| cvxpy {k} ({d['solver']}) M=16 solve path | {d['median_us']:.1f} | "
+                  f"{d['p90_us']:.1f} | {d['n']} |")
+            print(f"| ratio cvxpy {d['solver']} / SafetyProjector M=16 solve path | "
+                  f"{d['median_us'] / s16['solve']['median_us']:.1f}x | | |")
+    print(f"\nstatuses M=32: {s32['statuses']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
