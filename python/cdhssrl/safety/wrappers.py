@@ -1,0 +1,131 @@
+"""Gymnasium wrappers: act through the safety projection, shape the reward by risk.
+
+- :class:`SafetyProjection`: every action's command ``(v, omega)`` is projected onto the
+  safe set of the current state (rows from :class:`ConstraintBuilder`, projection by
+  :class:`SafetyProjector`) before the environment executes it. Works for
+  ``mode_control="auto"`` (Box actions) and ``"agent"`` (Dict actions: the command is
+  projected, the mode passes through), so any agent, stable-baselines3's included, can
+  act through it. ``info["safety"]`` holds the record: raw and safe command, status,
+  whether the raw command was already safe, the kinds of the active rows, the slack.
+- :class:`RiskShaping`: ``reward - risk_coef * P(collision or grounding | s, a)`` with the
+  risk model of :mod:`cdhssrl.safety.risk`, ``a`` the command the agent chose (the raw
+  command when SafetyProjection is inside, ``RiskShaping(SafetyProjection(env))``, so an
+  agent cannot lean on the projection without paying for it; the executed command when
+  it is outside, ``SafetyProjection(RiskShaping(env))``). ``info["risk"]`` and
+  ``info["task_reward"]`` are added.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .constraints import ConstraintBuilder
+from .kinds import KINDS
+from .projection import SafetyProjector
+from .risk import OnlineRiskClassifier, RiskModel
+
+__all__ = ["RiskShaping", "SafetyProjection"]
+
+
+def _command_of(action: Any) -> tuple[np.ndarray, Any]:
+    if isinstance(action, dict):
+        if "command" not in action:
+            raise ValueError("action: expected a dict with keys 'mode' and 'command'")
+        return np.asarray(action["command"], dtype=np.float64), action.get("mode")
+    return np.asarray(action, dtype=np.float64), None
+
+
+class SafetyProjection(gym.Wrapper):
+    """Projects each command onto the safe set before the environment executes it.
+
+    Args:
+        env: a cdhssrl navigation environment (or a wrapper of one).
+        builder: the constraint builder (default: default :class:`SafetyParams`).
+        lambda_safe: the slack penalty of the relaxed projection (the paper's safety
+            projection penalty; Table 7 studies 0.1 to 2.0), > 0.
+        **projector_kwargs: further :class:`SafetyProjector` arguments.
+    """
+
+    def __init__(self, env: gym.Env, builder: ConstraintBuilder | None = None, *, lambda_safe: float = 1.0,
+                 **projector_kwargs: Any) -> None:
+        super().__init__(env)
+        self.builder = builder if builder is not None else ConstraintBuilder()
+        lo, hi = self.builder.box()
+        self.projector = SafetyProjector(max_rows=self.builder.max_rows, lambda_safe=lambda_safe, lo=lo, hi=hi,
+                                         **projector_kwargs)
+        m = self.builder.max_rows
+        self._A = np.zeros((m, 2))
+        self._b = np.zeros(m)
+        self._kind = np.zeros(m, dtype=np.uint8)
+        self.counts: dict[str, int] = {}
+        self.last_record: Any = None
+
+    def project(self, command: np.ndarray) -> tuple[np.ndarray, Any]:
+        """The safe command for the current state and its projection record."""
+        m = self.builder.rows_into(self.env, self._A, self._b, self._kind)
+        a_safe, rec = self.projector.project(command, self._A[:m], self._b[:m], kinds=self._kind[:m])
+        return a_safe, rec
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        cmd, mode = _command_of(action)
+        if cmd.shape != (2,):
+            raise ValueError(f"action: expected a (2,) command (v, omega), got shape {cmd.shape}")
+        a_safe, rec = self.project(cmd)
+        self.last_record = rec
+        self.counts[rec.status] = self.counts.get(rec.status, 0) + 1
+        out = a_safe.astype(np.float32)
+        act = {"mode": mode, "command": out} if mode is not None else out
+        obs, reward, terminated, truncated, info = self.env.step(act)
+        info["safety"] = {
+            "a_raw": cmd.copy(), "a_safe": a_safe, "status": rec.status, "was_safe": bool(rec.was_safe),
+            "active_kinds": list(rec.active_kinds), "max_slack": float(np.max(rec.slack)) if len(rec.slack) else 0.0,
+            "correction": float(np.linalg.norm(a_safe - np.clip(cmd, -1.0, 1.0))),
+        }
+        return obs, reward, terminated, truncated, info
+
+
+class RiskShaping(gym.Wrapper):
+    """``reward - risk_coef * P(collision or grounding | s, a)``.
+
+    Args:
+        env: a navigation environment (wrapped or not; may contain :class:`SafetyProjection`).
+        risk_coef: the penalty weight (the paper's kappa in Eq. 19, default 1.0), >= 0.
+        model: a :class:`RiskModel` (default: the analytic estimate), or an
+            :class:`OnlineRiskClassifier`, which is then fed every step's outcome.
+    """
+
+    def __init__(self, env: gym.Env, risk_coef: float = 1.0,
+                 model: RiskModel | OnlineRiskClassifier | None = None) -> None:
+        super().__init__(env)
+        if isinstance(risk_coef, bool) or not isinstance(risk_coef, (int, float)) or not math.isfinite(risk_coef) \
+                or risk_coef < 0:
+            raise ValueError(f"risk_coef: expected a finite number >= 0, got {risk_coef!r}")
+        self.risk_coef = float(risk_coef)
+        self.model = model if model is not None else RiskModel()
+
+    def _model(self) -> RiskModel:
+        return self.model.model if isinstance(self.model, OnlineRiskClassifier) else self.model
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        cmd, _ = _command_of(action)
+        if cmd.shape != (2,) or not np.isfinite(cmd).all():
+            raise ValueError(f"action: expected a finite (2,) command (v, omega), got {cmd!r}")
+        pred = self._model().features(self.env, np.clip(cmd, -1.0, 1.0))
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        p = float(self.model.probability_from(pred)[0])
+        if isinstance(self.model, OnlineRiskClassifier):
+            self.model.record(pred[0], bool(info.get("collision", False) or info.get("grounding", False)))
+            if terminated or truncated:
+                self.model.end_episode()
+        info["risk"] = p
+        info["task_reward"] = float(reward)
+        return obs, float(reward) - self.risk_coef * p, terminated, truncated, info
+
+
+def kind_names(codes: np.ndarray) -> list[str]:
+    """Kind names of row codes."""
+    return [KINDS[int(c)] for c in np.asarray(codes).reshape(-1)]
