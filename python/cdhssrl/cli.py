@@ -1,4 +1,4 @@
-"""The ``cdhssrl`` command line: ``cdhssrl plan | demo`` (train, eval and render arrive later).
+"""The ``cdhssrl`` command line: ``cdhssrl plan | demo | train | eval | render``.
 
 Run ``cdhssrl <command> --help`` for the options of each command.
 """
@@ -47,6 +47,55 @@ def _add_demo_parser(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
 
 
+def _add_train_parser(sub: Any) -> None:
+    p = sub.add_parser("train", help="train a method on a benchmark (see docs/training.md)",
+                       description="Trains a registered method; writes checkpoints, CSV and TensorBoard "
+                       "logs to the run folder. Values not given come from --config, then the preset.")
+    p.add_argument("--config", metavar="FILE", help="a YAML/JSON file of TrainConfig keys")
+    p.add_argument("--benchmark", help="crossdomain | water | dynamic_water | land")
+    p.add_argument("--task", help="crossdomain only: water_to_land | land_to_water | multi_transition | mixed")
+    p.add_argument("--method", help="a registered method (e.g. reference)")
+    p.add_argument("--preset", help="smoke | quick | paper (default quick)")
+    p.add_argument("--seed", type=int, help="run seed (default 0)")
+    p.add_argument("--steps", type=int, dest="total_steps", help="environment steps (default: the preset's)")
+    p.add_argument("--device", help="cpu | cuda | auto (default auto)")
+    p.add_argument("--dynamics", help="ode | planar (default ode)")
+    p.add_argument("--eval-every", type=int, help="steps between validation evaluations")
+    p.add_argument("--eval-episodes", type=int, help="validation episodes per evaluation")
+    p.add_argument("--checkpoint-every", type=int, help="steps between checkpoints")
+    p.add_argument("--out", dest="out_dir", help="run folder (default runs/<benchmark>/<method>/seed<seed>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_eval_parser(sub: Any) -> None:
+    p = sub.add_parser("eval", help="evaluate a checkpoint or the reference method on a benchmark split",
+                       description="Runs the controller on the first --episodes episodes of a split and "
+                       "writes metrics.json, metrics.md and episodes.npz.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--checkpoint", metavar="PATH", help="a last.pt / best.pt of cdhssrl train")
+    src.add_argument("--method", help="a method that needs no training (e.g. reference)")
+    p.add_argument("--benchmark", help="benchmark (default: the checkpoint's; crossdomain with --method)")
+    p.add_argument("--task", help="crossdomain task (default: the checkpoint's)")
+    p.add_argument("--dynamics", help="ode | planar (default: the checkpoint's; ode with --method)")
+    p.add_argument("--split", default="test", help="train | val | test | all (default test)")
+    p.add_argument("--episodes", type=int, default=None, help="how many episodes (default: the whole split)")
+    p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
+    p.add_argument("--device", default="cpu", help="cpu | cuda | auto (default cpu)")
+    p.add_argument("--out", default="out/eval", help="output folder (default out/eval)")
+
+
+def _add_render_parser(sub: Any) -> None:
+    p = sub.add_parser("render", help="draw trajectories and mode timelines of evaluated episodes",
+                       description="Reads an episodes.npz of cdhssrl eval and writes trajectory_<k>.png "
+                       "and modes_<k>.png for the chosen episodes.")
+    p.add_argument("--episodes-file", required=True, metavar="NPZ", help="episodes.npz written by cdhssrl eval")
+    p.add_argument("--episodes", type=int, nargs="+", default=None, metavar="K",
+                   help="indices into the file (default: all, at most 16)")
+    p.add_argument("--no-map", action="store_true", help="do not rebuild the episode's world as background")
+    p.add_argument("--out", default="out/render", help="output folder (default out/render)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cdhssrl`` command."""
     parser = argparse.ArgumentParser(prog="cdhssrl", description=__doc__.splitlines()[0])
@@ -56,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_plan_parser(sub)
     _add_demo_parser(sub)
+    _add_train_parser(sub)
+    _add_eval_parser(sub)
+    _add_render_parser(sub)
     return parser
 
 
@@ -98,11 +150,146 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from .training import load_config, train
+
+    keys = ("benchmark", "task", "method", "preset", "seed", "total_steps", "device", "dynamics",
+            "eval_every", "eval_episodes", "checkpoint_every", "out_dir")
+    cfg = load_config(args.config, **{k: getattr(args, k) for k in keys})
+    result = train(cfg, resume=args.resume, progress=not args.quiet,
+                   command=["cdhssrl", *(sys.argv[1:] if sys.argv else [])])
+    best = result.best_metrics or {}
+    print(f"trained {result.method} for {result.steps} steps"
+          + (f" (resumed from {result.resumed_from})" if result.resumed_from is not None else "")
+          + f"; run folder {result.run_dir}")
+    if best:
+        print(f"best checkpoint at step {result.best_step}: val SR {best.get('val/SR', float('nan')):.3f}, "
+              f"mean return {best.get('val/mean_return', float('nan')):.3f}")
+    return 0
+
+
+#: The paper's metrics, in the order of its tables.
+PAPER_METRICS = ("SR", "CR", "SVR", "APL", "ANT", "EC", "SSI", "CTS")
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    import math
+    from pathlib import Path
+
+    from ._io import atomic_write_bytes, atomic_write_json
+    from .episodes import save_npz
+    from .evaluation import evaluate
+    from .metrics import compute_metrics, markdown_table
+    from .training import get_method, load_checkpoint, load_config, make_env_factory, resolve_device
+
+    device = resolve_device(args.device)
+    if args.checkpoint:
+        payload = load_checkpoint(args.checkpoint)
+        stored = dict(payload["config"] or {})
+        for k in ("benchmark", "task", "dynamics"):
+            if getattr(args, k) is not None:
+                stored[k] = getattr(args, k)
+        if args.benchmark is not None and args.task is None and args.benchmark != "crossdomain":
+            stored["task"] = None
+        stored["device"] = args.device
+        cfg = load_config(stored)
+        method = get_method(cfg.method)(cfg, make_env_factory(cfg), device)
+        method.load_state_dict(payload["state"])
+        source = str(args.checkpoint)
+    else:
+        cfg = load_config(None, method=args.method, benchmark=args.benchmark, task=args.task,
+                          dynamics=args.dynamics, device=args.device, preset="smoke")
+        method = get_method(cfg.method)(cfg, make_env_factory(cfg), device)
+        if method.trainable:
+            raise ValueError(f"method: {cfg.method!r} must be trained first; evaluate its checkpoint "
+                             "with --checkpoint")
+        source = f"method {cfg.method}"
+    env_kwargs = {k: v for k, v in cfg.env.items() if k != "episodes"}
+    logs = evaluate(method.controller(), cfg.benchmark, split=args.split, episodes=args.episodes, seed=args.seed,
+                    dynamics=cfg.dynamics, task=cfg.task, **env_kwargs)
+    method.close()
+    env_info = {"benchmark": cfg.benchmark, "task": cfg.task, "dynamics": cfg.dynamics, "env": env_kwargs}
+    for log in logs:
+        log.extra["env"] = env_info
+    m = compute_metrics(logs)
+    out = Path(args.out)
+    label = cfg.method if not args.checkpoint else f"{cfg.method} ({Path(args.checkpoint).name})"
+    summary = {"method": cfg.method, "source": source, "benchmark": cfg.benchmark, "task": cfg.task,
+               "dynamics": cfg.dynamics, "split": args.split, "episodes": len(logs), "seed": args.seed,
+               "metrics": {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}}
+    atomic_write_json(out / "metrics.json", summary)
+    table = markdown_table([{"method": label, **{k: m[k] for k in PAPER_METRICS}}], ["method", *PAPER_METRICS])
+    atomic_write_bytes(out / "metrics.md", (f"{cfg.benchmark} {args.split}, {len(logs)} episodes "
+                                            f"({cfg.dynamics})\n\n{table}\n").encode("utf-8"))
+    save_npz(out / "episodes.npz", logs)
+    print(table)
+    print(f"wrote {out / 'metrics.json'}, {out / 'metrics.md'} and {out / 'episodes.npz'}")
+    return 0
+
+
+def _episode_map(log: Any) -> tuple[Any, Any, Any]:
+    """The domain grid, extent and obstacles of a logged episode's world (rebuilt from its id)."""
+    from .envs.navigation import NavigationEnv
+
+    info = log.extra.get("env")
+    if not isinstance(info, dict):
+        return None, None, None
+    env = NavigationEnv(info["benchmark"], task=info.get("task"), dynamics=info.get("dynamics", "ode"),
+                        split="test", **dict(info.get("env") or {}))
+    try:
+        env.reset(options={"episode": int(log.episode)})
+        spec = env.spec_
+        obstacles = getattr(spec.terrain, "obstacles", None)
+        return spec.costmap.domain, spec.terrain.extent, obstacles
+    finally:
+        env.close()
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .episodes import load_npz
+    from .plots.episodes import MAX_TIMELINES, plot_mode_timeline, plot_trajectories
+
+    path = Path(args.episodes_file)
+    if not path.is_file():
+        raise FileNotFoundError(f"episodes-file: {path} does not exist")
+    logs = load_npz(path)
+    if not logs:
+        raise ValueError(f"episodes-file: {path} holds no episodes")
+    idx = list(range(min(len(logs), MAX_TIMELINES))) if args.episodes is None else list(args.episodes)
+    bad = [k for k in idx if not 0 <= k < len(logs)]
+    if bad:
+        raise ValueError(f"episodes: indices {bad} out of range; {path} holds {len(logs)} episodes (0..{len(logs) - 1})")
+    out = Path(args.out)
+    written = []
+    for k in idx:
+        log = logs[k]
+        domain, extent, obstacles = (None, None, None) if args.no_map else _episode_map(log)
+        if domain is not None and obstacles is not None and getattr(obstacles, "shape", None) != domain.shape:
+            obstacles = None
+        name = f"{log.benchmark} {log.task} episode {log.episode}"
+        for kind, fn in (("trajectory", plot_trajectories), ("modes", plot_mode_timeline)):
+            target = out / f"{kind}_{k}.png"
+            kw = {"domain": domain, "extent": extent, "obstacles": obstacles} if kind == "trajectory" else {}
+            fig = fn(log, title=name, out=target, **kw)
+            plt.close(fig)
+            written.append(target)
+    print(f"wrote {len(written)} figures to {out}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cdhssrl`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    handlers = {"plan": _cmd_plan, "demo": _cmd_demo}
+    handlers = {"plan": _cmd_plan, "demo": _cmd_demo, "train": _cmd_train, "eval": _cmd_eval,
+                "render": _cmd_render}
     try:
         return handlers[args.command](args)
     except (ValueError, TypeError, FileNotFoundError) as exc:

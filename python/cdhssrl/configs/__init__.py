@@ -1,0 +1,1 @@
+"""Configuration files shipped with the package (``presets/{smoke,quick,paper}.yaml``)."""
