@@ -98,3 +98,57 @@ def test_demo_prints_the_summary(tmp_path, capsys) -> None:
     s = json.loads((out / "plan.json").read_text())
     assert s["found"] and "land" in s["domain_sequence"][1:-1]
     assert s["replan"]["dstar_cost"] == pytest.approx(s["replan"]["astar_cost"], rel=1e-9)
+
+
+# ---------------------------------------------------------------------- train / eval / render
+def test_eval_reference_then_render(tmp_path, capsys) -> None:
+    out = tmp_path / "eval"
+    assert main(["eval", "--method", "reference", "--benchmark", "land", "--episodes", "1", "--dynamics", "planar",
+                 "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["episodes"] == 1 and m["split"] == "test" and m["benchmark"] == "land"
+    for key in ("SR", "CR", "SVR", "APL", "ANT", "EC", "SSI", "CTS"):
+        assert key in m["metrics"]
+    md = (out / "metrics.md").read_text()
+    assert "| method | SR | CR | SVR | APL | ANT | EC | SSI | CTS |" in md
+    assert (out / "episodes.npz").is_file()
+    assert "SR" in capsys.readouterr().out
+    r = tmp_path / "render"
+    assert main(["render", "--episodes-file", str(out / "episodes.npz"), "--episodes", "0", "--out", str(r)]) == 0
+    for name in ("trajectory_0.png", "modes_0.png"):
+        with Image.open(r / name) as im:
+            assert im.size[0] > 300
+    assert main(["render", "--episodes-file", str(out / "episodes.npz"), "--episodes", "3", "--out", str(r)]) == 2
+    assert "out of range" in capsys.readouterr().err
+
+
+def test_train_reference_and_eval_its_checkpoint(tmp_path, capsys) -> None:
+    run = tmp_path / "run"
+    assert main(["train", "--benchmark", "land", "--method", "reference", "--preset", "smoke", "--dynamics",
+                 "planar", "--eval-episodes", "1", "--device", "cpu", "--quiet", "--out", str(run)]) == 0
+    assert (run / "last.pt").is_file() and (run / "best.pt").is_file()
+    assert "trained reference" in capsys.readouterr().out
+    out = tmp_path / "eval"
+    assert main(["eval", "--checkpoint", str(run / "best.pt"), "--episodes", "1", "--out", str(out)]) == 0
+    assert json.loads((out / "metrics.json").read_text())["dynamics"] == "planar"
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["train", "--method", "nope", "--benchmark", "land"], "method: unknown method 'nope'"),
+        (["train", "--method", "reference", "--benchmark", "sea"], "benchmark: unknown benchmark 'sea'"),
+        (["train", "--method", "reference", "--preset", "giant"], "preset: unknown preset 'giant'"),
+        (["train", "--method", "reference", "--device", "tpu"], "device: unknown device 'tpu'"),
+        (["train", "--method", "reference", "--benchmark", "land", "--task", "water_to_land"], "task:"),
+        (["train", "--method", "reference", "--dynamics", "rigid"], "dynamics: unknown dynamics"),
+        (["eval", "--method", "reference", "--benchmark", "land", "--episodes", "99"], "episodes"),
+        (["eval", "--checkpoint", "/nonexistent/last.pt"], "last.pt"),
+        (["render", "--episodes-file", "/nonexistent/e.npz"], "e.npz"),
+    ],
+)
+def test_training_commands_reject_bad_input(argv, needle, capsys, tmp_path) -> None:
+    assert main([*argv, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "error" in err and needle in err
+    assert not (tmp_path / "x" / "last.pt").exists()
