@@ -56,6 +56,8 @@ void register_safety(py::module_& m) {
   CDHSSRL_FIELD(sectors, "bearing sectors for clustering hazards");
   CDHSSRL_FIELD(brake_ground, "deceleration for the braking distance on the ground (m/s^2)");
   CDHSSRL_FIELD(brake_water, "deceleration for the braking distance afloat (m/s^2)");
+  CDHSSRL_FIELD(response_ground, "fraction of a commanded velocity change credited on the ground");
+  CDHSSRL_FIELD(response_water, "fraction of a commanded velocity change credited afloat");
   CDHSSRL_FIELD(max_vessels, "nearest vessels that get a row");
   CDHSSRL_FIELD(vessel_range, "vessels farther than this get no row (m)");
   CDHSSRL_FIELD(slope_start, "stability limits start above this slope (rad)");
@@ -152,6 +154,10 @@ void register_safety(py::module_& m) {
       .def("swim_speed", [](const SafetyConstraints& s, int mode) {
              if (mode < 0 || mode > 2) throw std::invalid_argument("mode: expected 0, 1 or 2");
              return s.swim_speed(static_cast<Mode>(mode));
+           }, py::arg("mode"))
+      .def("swim_turn_rate", [](const SafetyConstraints& s, int mode) {
+             if (mode < 0 || mode > 2) throw std::invalid_argument("mode: expected 0, 1 or 2");
+             return s.swim_turn_rate(static_cast<Mode>(mode));
            }, py::arg("mode"))
       .def("hazard_grid", [](const SafetyConstraints& s) {
              const GridGeometry& g = s.model()->geometry();

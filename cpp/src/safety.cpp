@@ -58,6 +58,10 @@ void SafetyParams::validate() const {
   require(sectors >= 1 && sectors <= 64, "sectors", "must be in 1..64");
   require(pos(brake_ground), "brake_ground", "must be finite and > 0");
   require(pos(brake_water), "brake_water", "must be finite and > 0");
+  require(std::isfinite(response_ground) && response_ground > 0.0 && response_ground <= 1.0, "response_ground",
+          "must be in (0, 1]");
+  require(std::isfinite(response_water) && response_water > 0.0 && response_water <= 1.0, "response_water",
+          "must be in (0, 1]");
   require(max_vessels >= 0 && max_vessels <= 64, "max_vessels", "must be in 0..64");
   require(nonneg(vessel_range), "vessel_range", "must be finite and >= 0");
   require(nonneg(slope_start) && slope_start < kPi / 2, "slope_start", "must be in [0, pi/2)");
@@ -128,6 +132,19 @@ SafetyConstraints::SafetyConstraints(std::shared_ptr<const TerrainModel> model, 
       (f > 0.0 ? lo : hi) = u;
     }
     swim_speed_[static_cast<size_t>(k)] = std::max(0.5 * (lo + hi), 0.05);
+    // Steady yaw rate at full turn command, v = 0: belts at -/+ omega_max chi B / 2
+    // (capped), moment (T_r - T_l) B / 2 = N_r r + N_rr r^2.
+    const double half_b = 0.5 * robot_.track_gauge;
+    const double Vt = std::min(robot_.turn_rate_max * robot_.skid_expansion * half_b, mc.speed_cap);
+    double rlo = 0.0, rhi = robot_.turn_rate_max;
+    for (int it = 0; it < 60; ++it) {
+      const double r = 0.5 * (rlo + rhi);
+      const double tr = gain * robot_.paddle_thrust(Vt, r * half_b);
+      const double tl = gain * robot_.paddle_thrust(-Vt, -r * half_b);
+      const double f = (tr - tl) * half_b - (robot_.damping_n + robot_.damping_nn * r) * r;
+      (f > 0.0 ? rlo : rhi) = r;
+    }
+    swim_turn_[static_cast<size_t>(k)] = std::max(0.5 * (rlo + rhi), 0.05);
   }
 }
 
@@ -140,7 +157,7 @@ int SafetyConstraints::mode_for_hazards(const ModeState& m) const {
 
 std::array<double, 2> SafetyConstraints::command_scale(const SimState& st) const {
   const bool afloat = model_->depth(st.body.x, st.body.y) >= robot_.float_depth();
-  if (afloat) return {swim_speed_[static_cast<size_t>(st.mode.mode)], robot_.turn_rate_max};
+  if (afloat) return {swim_speed_[static_cast<size_t>(st.mode.mode)], swim_turn_[static_cast<size_t>(st.mode.mode)]};
   return {robot_.track_speed_max, robot_.turn_rate_max};
 }
 
@@ -205,13 +222,10 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   const std::array<double, 2> scale = command_scale(st);
   const double vs_ = scale[0], ws_ = scale[1];
   const double brake = afloat ? P.brake_water : P.brake_ground;
-  // Drift of the hull not set by the command: the water current afloat, the measured
-  // sway on the ground (body frame).
-  double drift_x = 0.0, drift_y = b.v;
-  if (afloat) {
-    drift_x = c * st.current_x + s * st.current_y;
-    drift_y = -s * st.current_x + c * st.current_y;
-  }
+  const double kr = afloat ? P.response_water : P.response_ground;
+  const double t_ref = afloat ? std::fabs(st.v_ref) / robot_.accel_max : 0.0;
+  // Sway decay time afloat, (m + Y_vdot) / Y_v; on the ground lateral friction stops it.
+  const double tau_sway = afloat ? (robot_.mass + robot_.added_mass_y) / robot_.damping_y : 0.0;
   auto add_barrier = [&](const Hit& hit, double qdot_bx, double qdot_by, ConstraintKind kind) {
     double nx, ny;
     const double ex = hit.qx - hit.cx, ey = hit.qy - hit.cy;
@@ -224,14 +238,20 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       nx = r > 1e-9 ? hit.qx / r : 1.0;
       ny = r > 1e-9 ? hit.qy / r : 0.0;
     }
-    // Measured approach speed of the pair now (hull point velocity from u, v, r).
-    const double cdx = b.u - b.r * hit.cy, cdy = b.v + b.r * hit.cx;
-    const double approach = nx * (cdx - qdot_bx) + ny * (cdy - qdot_by);
-    const double dbrake = approach > 0.0 ? approach * approach / (2.0 * brake) : 0.0;
+    // Measured approach speed of the pair now (hull point velocity from u, v, r), split
+    // into the part the command controls (surge and yaw: stopped by braking) and the
+    // sway, which no command stops (it decays with the sway time constant afloat).
+    const double w_cmd = nx * (b.u - b.r * hit.cy) + ny * (b.r * hit.cx) - (nx * qdot_bx + ny * qdot_by);
+    const double w_sway = ny * b.v;
+    double dbrake = w_cmd > 0.0 ? w_cmd * (t_ref + w_cmd / (2.0 * brake)) : 0.0;
+    if (w_sway > 0.0) dbrake += w_sway * tau_sway;
     const double h = hit.d - P.margin - dbrake;
-    const double a0 = nx * vs_;
-    const double a1 = (ny * hit.cx - nx * hit.cy) * ws_;
-    const double bb = P.gamma * h + nx * qdot_bx + ny * qdot_by - nx * drift_x - ny * drift_y;
+    // Commanded part (a fraction kr of it takes effect) and measured part of the hull
+    // point's velocity; the sway is never commanded, it stays measured.
+    const double a0 = kr * nx * vs_;
+    const double a1 = kr * (ny * hit.cx - nx * hit.cy) * ws_;
+    const double measured = (1.0 - kr) * (nx * (b.u - b.r * hit.cy) + ny * (b.r * hit.cx)) + ny * b.v;
+    const double bb = P.gamma * h + nx * qdot_bx + ny * qdot_by - measured;
     out.add(a0, a1, bb, kind, hit.d);
   };
 

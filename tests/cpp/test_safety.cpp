@@ -128,8 +128,10 @@ TEST(SafetyConstraints, BrakingDistanceTightensTheRowWhenApproaching) {
   ASSERT_TRUE(std::isfinite(d));
   const double u = st.body.u;
   const double expected_b = SafetyParams().gamma * (d - SafetyParams().margin - u * u / (2.0 * SafetyParams().brake_ground));
-  EXPECT_NEAR(b_ahead, expected_b, 0.02);  // the bow point's lateral velocity adds a small term
-  EXPECT_NEAR(a_ahead, 1.5, 0.05);
+  // Rows are normalised (|A_i| = 1); the forward-speed limit at a_w = 0, b / A_i0, is
+  // not: gamma h / (n_x v_s) with n = +x (the wall is ahead) and v_s = 1.5 m/s.
+  ASSERT_GT(a_ahead, 0.5);
+  EXPECT_NEAR(b_ahead / a_ahead, expected_b / 1.5, 0.02);
 }
 
 TEST(SafetyConstraints, BoundaryRowsNearTheMapEdge) {
@@ -252,16 +254,19 @@ TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {
   env.set_vessels({VesselSpec::line(8.25 + 1.0, 10.0, 3.14159265358979, 1.0, 1.0)});
   env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
   sc.build(env.sim().state(), env.sim().vessel_states().data(), 1, 0, coming);
-  auto vessel_b = [](const ConstraintSet& cs) {
+  // The row's forward-speed limit b / A_0 (invariant under the row normalisation).
+  auto vessel_limit = [](const ConstraintSet& cs) {
     for (int i = 0; i < cs.size(); ++i)
-      if (cs.kind[i] == static_cast<std::uint8_t>(ConstraintKind::Vessel)) return cs.b[i];
+      if (cs.kind[i] == static_cast<std::uint8_t>(ConstraintKind::Vessel)) return cs.b[i] / cs.A[2 * i];
     return std::numeric_limits<double>::quiet_NaN();
   };
-  ASSERT_TRUE(std::isfinite(vessel_b(still)));
-  // Bow at 5.25, disc edge at 8.25: d = 3 m, at rest: b = gamma (d - margin).
-  EXPECT_NEAR(vessel_b(still), p.gamma * (3.0 - p.margin), 1e-6);
-  // The vessel's approach 1 m/s: b = gamma (d - margin - 1^2 / (2 brake_water)) - 1.
-  EXPECT_NEAR(vessel_b(coming), p.gamma * (3.0 - p.margin - 1.0 / (2.0 * p.brake_water)) - 1.0, 1e-6);
+  ASSERT_TRUE(std::isfinite(vessel_limit(still)));
+  // Bow at 5.25, disc edge at 8.25: d = 3 m; at rest the row is k v_s a_v <= gamma (d -
+  // margin); with the vessel approaching at 1 m/s, gamma (d - margin - 1^2 / (2
+  // brake_water)) - 1 (the belt reference is 0 at rest: no reference lag).
+  const double r = vessel_limit(coming) / vessel_limit(still);
+  EXPECT_NEAR(r, (p.gamma * (3.0 - p.margin - 1.0 / (2.0 * p.brake_water)) - 1.0) / (p.gamma * (3.0 - p.margin)), 1e-9);
+  EXPECT_GT(vessel_limit(still), 0.0);
 }
 
 TEST(SafetyConstraints, SwimSpeedIsTheSteadyStateOfThrustAndDrag) {

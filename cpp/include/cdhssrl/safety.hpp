@@ -15,11 +15,18 @@
 ///    can steer away instead of only slowing down. With the command's body-frame
 ///    velocity of c, (v - omega c_y, v_sway + omega c_x), the barrier condition
 ///    d_dot >= -gamma h with h = d - margin - d_brake reads
-///        n_x v_s a_v + (n_y c_x - n_x c_y) w_s a_w <= gamma h + n . q_dot - n_y v_sway,
+///        k [n_x v_s a_v + (n_y c_x - n_x c_y) w_s a_w]
+///            <= gamma h + n . q_dot - (1 - k) n . c_dot_measured - n . drift,
 ///    (v_s, w_s the speeds a = 1 maps to in the current medium, q_dot the hazard's
-///    velocity), and d_brake = max(0, approach speed now)^2 / (2 a_brake) keeps the
-///    distance the robot needs to stop from its measured velocity (the command is a
-///    velocity reference the dynamics follow with a lag).
+///    velocity, k the medium's response fraction: the hull follows a command at once on
+///    tracks but lags by seconds afloat, so afloat the row credits only part of the
+///    commanded change and keeps the measured motion, sideslip included), and
+///    d_brake = w (t_ref + w / (2 a_brake)) + w_y tau_sway keeps the distance the robot
+///    needs to stop from its measured approach speed: w > 0 its commanded part (surge,
+///    yaw; afloat t_ref = |v_ref| / accel_max, the time the rate-limited belt reference
+///    takes to come down to zero, during which the paddles still push; on the ground the
+///    tracks follow the reference, t_ref = 0) and w_y > 0 the sway part, which no command
+///    stops (afloat it decays with tau_sway = (m + Y_vdot) / Y_v = 1.7 s; 0 on the ground).
 ///  - vessel: the same against a vessel's disc, with the vessel's velocity.
 ///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
 ///  - give_way: in water, a vessel on a collision course head-on or crossing from
@@ -28,6 +35,7 @@
 /// sector's nearest hazard of each kind).
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -53,6 +61,13 @@ struct SafetyParams {
   int sectors = 8;               ///< bearing sectors for clustering hazards (one row per sector and kind)
   double brake_ground = 1.0;     ///< deceleration assumed for the braking distance on the ground (m/s^2)
   double brake_water = 0.3;      ///< the same afloat (m/s^2): reverse paddling plus drag
+  /// Fraction of a commanded velocity change the hull achieves within the barrier's time
+  /// scale (~1/gamma): the hull-point velocity in a row is (1 - k) measured + k commanded.
+  /// On the ground the tracks follow the command within ~0.3 s (rate limits): 1.0. Afloat
+  /// the surge and yaw time constants are (m + X_udot) / X_u = 1.7 s and (I_z + N_rdot) /
+  /// N_r = 2.1 s: 1 - exp(-1 / 1.9) = 0.4.
+  double response_ground = 1.0;
+  double response_water = 0.4;   ///< the same afloat
   int max_vessels = 4;           ///< nearest vessels that get a barrier row
   double vessel_range = 12.0;    ///< vessels farther than this (hull to disc, m) get no row
   // Shoreline stability.
@@ -95,8 +110,14 @@ struct ConstraintSet {
   /// @brief Removes every row.
   void clear() { A.clear(); b.clear(); kind.clear(); distance.clear(); }
   /// @brief Appends a row.
+  /// Rows are stored normalised, |A_i| = 1, so b_i is the command-space distance to the
+  /// row's boundary and a slack is measured in command units; a row with |A_i| ~ 0 (no
+  /// command changes it) is dropped.
   void add(double a0, double a1, double bb, ConstraintKind k, double d) {
-    A.push_back(a0); A.push_back(a1); b.push_back(bb); kind.push_back(static_cast<std::uint8_t>(k)); distance.push_back(d);
+    const double nrm = std::sqrt(a0 * a0 + a1 * a1);
+    if (!(nrm > 1e-9)) return;
+    A.push_back(a0 / nrm); A.push_back(a1 / nrm); b.push_back(bb / nrm); kind.push_back(static_cast<std::uint8_t>(k));
+    distance.push_back(d);
   }
 };
 
@@ -134,6 +155,8 @@ class SafetyConstraints {
   std::array<double, 2> command_scale(const SimState& state) const;
   /// @brief Steady swimming speed at full command in a mode (m/s).
   double swim_speed(Mode m) const { return swim_speed_[static_cast<int>(m)]; }
+  /// @brief Steady turn rate afloat at full turn command in a mode (rad/s).
+  double swim_turn_rate(Mode m) const { return swim_turn_[static_cast<int>(m)]; }
   /// @brief Hazard code of a cell: bit 0 shore, bits 1..3 grounding in water/transition/land mode.
   std::uint8_t hazard(int iy, int ix) const { return hazard_(iy, ix); }
   /// @brief Parameters.
@@ -152,6 +175,7 @@ class SafetyConstraints {
   SafetyParams params_;
   GridU8 hazard_;
   std::array<double, 3> swim_speed_{};
+  std::array<double, 3> swim_turn_{};
 };
 
 }  // namespace cdhssrl
