@@ -120,7 +120,7 @@ class RiskModel:
         Xb = np.column_stack([X, np.ones(len(y))])
         w = np.zeros(4)
         w[3] = math.log(y.mean() / (1.0 - y.mean()))
-        reg = np.full(4, l2 * len(y))
+        reg = np.full(4, float(l2))
         reg[3] = 0.0
         for _ in range(iterations):
             p = _sigmoid(Xb @ w)
