@@ -122,13 +122,30 @@ class RiskModel:
         w[3] = math.log(y.mean() / (1.0 - y.mean()))
         reg = np.full(4, float(l2))
         reg[3] = 0.0
+
+        def loss(w_: np.ndarray) -> float:
+            z = Xb @ w_
+            # -log-likelihood of the logistic model, computed stably, plus the ridge
+            return float(np.sum(np.logaddexp(0.0, z) - y * z) + 0.5 * np.sum(reg * w_ * w_))
+
+        f = loss(w)
         for _ in range(iterations):
             p = _sigmoid(Xb @ w)
             g = Xb.T @ (p - y) + reg * w
-            H = (Xb * (p * (1.0 - p))[:, None]).T @ Xb + np.diag(reg) + 1e-9 * np.eye(4)
+            H = (Xb * (p * (1.0 - p))[:, None]).T @ Xb + np.diag(reg) + 1e-8 * len(y) * np.eye(4)
             step = np.linalg.solve(H, g)
-            w -= step
-            if np.max(np.abs(step)) < 1e-10:
+            t = 1.0  # backtracking: Newton steps overshoot where classes nearly separate
+            while t > 1e-6:
+                w_new = w - t * step
+                f_new = loss(w_new)
+                if f_new <= f - 1e-4 * t * float(g @ step):
+                    break
+                t *= 0.5
+            else:
+                break
+            converged = abs(f - f_new) < 1e-10 * max(1.0, abs(f))
+            w, f = w_new, f_new
+            if converged:
                 break
         self.coef = w
         return self
