@@ -69,13 +69,14 @@ def run(benchmark: str, policy: str, episodes: int, projection: bool, dynamics: 
         while True:
             a = ctrl.act(obs)
             if projection:
+                # the wrapper's two halves, timed apart: rows + projection, then the env step
                 ts = time.perf_counter()
-                obs, _, term, trunc, info = env.step(a)
+                a_safe, rec = env.project(np.asarray(a, dtype=np.float64))
                 t_step.append(time.perf_counter() - ts)
-                s = info["safety"]["status"]
-                statuses[s] = statuses.get(s, 0) + 1
-                for k in info["safety"]["active_kinds"]:
+                statuses[rec.status] = statuses.get(rec.status, 0) + 1
+                for k in rec.active_kinds:
                     kinds[k] = kinds.get(k, 0) + 1
+                obs, _, term, trunc, info = base.step(a_safe.astype(np.float32))
             else:
                 obs, _, term, trunc, info = env.step(a)
             steps += 1
@@ -98,7 +99,9 @@ def run(benchmark: str, policy: str, episodes: int, projection: bool, dynamics: 
            "violation_rate": n_viol / n, "success_rate": n_succ / n, "collisions": n_coll, "groundings": n_ground,
            "statuses": statuses, "active_kinds": kinds, "wall_s": wall, "failures": failures[:20]}
     if t_step:
-        out["wrapper_step_us_median"] = float(np.median(t_step) * 1e6)
+        ts_us = np.asarray(t_step) * 1e6
+        out["safety_us_median"] = float(np.median(ts_us))  # rows + projection, every step
+        out["safety_us_p90"] = float(np.percentile(ts_us, 90))
     return out
 
 
@@ -119,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     benches = BENCHMARKS if args.benchmark == "all" else (args.benchmark,)
     projs = {"on": (True,), "off": (False,), "both": (False, True)}[args.projection]
     print("| benchmark | policy | projection | episodes | collision | grounding | violation | success | "
-          "statuses | step us |")
+          "statuses | safety us/step |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for b in benches:
         for p in projs:
@@ -128,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             st = ", ".join(f"{k} {v}" for k, v in sorted(r["statuses"].items())) or "-"
             print(f"| {b} | {args.policy} | {'on' if p else 'off'} | {r['episodes']} | {r['collision_rate']:.3f} | "
                   f"{r['grounding_rate']:.3f} | {r['violation_rate']:.3f} | {r['success_rate']:.3f} | {st} | "
-                  f"{r.get('wrapper_step_us_median', float('nan')):.0f} |", flush=True)
+                  f"{r.get('safety_us_median', float('nan')):.0f} |", flush=True)
             if args.out:
                 with open(args.out, "a") as fh:
                     fh.write(json.dumps(r) + "\n")
