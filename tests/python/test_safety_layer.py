@@ -239,3 +239,29 @@ def test_reference_controller_through_projection_still_succeeds():
         ok += bool(info["is_success"])
         assert not info["collision"]
     assert ok >= 1
+
+
+def test_projection_wrapper_falls_back_on_a_broken_state(monkeypatch):
+    env = SafetyProjection(_water_env())
+    env.reset(seed=0)
+
+    def broken(*args, **kwargs):
+        raise ValueError("state: non-finite robot pose or velocity")
+
+    monkeypatch.setattr(env.builder, "rows_into", broken)
+    _, _, _, _, info = env.step(np.array([1.0, 0.5], dtype=np.float32))
+    assert info["safety"]["status"] == "fallback"
+    np.testing.assert_array_equal(info["safety"]["a_safe"], [0.0, 0.0])
+    with pytest.raises(ValueError, match="a_raw"):
+        env.project(np.array([np.nan, 0.0]))
+
+
+def test_contradictory_rows_from_the_world_give_a_finite_relaxed_command():
+    env = SafetyProjection(_water_env())
+    env.reset(seed=0)
+    A = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    b = np.array([-0.5, -0.5])  # a_v <= -0.5 and a_v >= 0.5
+    a, rec = env.projector.project(np.array([0.2, 0.3]), A, b)
+    assert rec.status == "relaxed" and np.isfinite(a).all()
+    # min (a - 0.2)^2 + (a + 0.5)^2 + (0.5 - a)^2 (lambda_safe 1): a_v = 0.4 / 6; omega untouched
+    np.testing.assert_allclose(a, [0.4 / 6.0, 0.3], atol=1e-4)

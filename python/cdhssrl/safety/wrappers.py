@@ -25,7 +25,7 @@ import numpy as np
 
 from .constraints import ConstraintBuilder
 from .kinds import KINDS
-from .projection import SafetyProjector
+from .projection import ProjectionRecord, SafetyProjector
 from .risk import OnlineRiskClassifier, RiskModel
 
 __all__ = ["RiskShaping", "SafetyProjection"]
@@ -65,8 +65,26 @@ class SafetyProjection(gym.Wrapper):
         self.last_record: Any = None
 
     def project(self, command: np.ndarray) -> tuple[np.ndarray, Any]:
-        """The safe command for the current state and its projection record."""
-        m = self.builder.rows_into(self.env, self._A, self._b, self._kind)
+        """The safe command for the current state and its projection record.
+
+        A non-finite robot state (a broken simulation or sensor: the world's fault) gives
+        the fallback command with status ``fallback`` and reason ``invalid_state``; a
+        non-finite command is the caller's and raises ValueError.
+        """
+        try:
+            m = self.builder.rows_into(self.env, self._A, self._b, self._kind)
+        except ValueError as e:
+            if not str(e).startswith("state:"):
+                raise
+            a = np.asarray(command, dtype=np.float64)
+            if a.shape != (2,) or not np.isfinite(a).all():
+                raise ValueError(f"a_raw: expected a finite (2,) command, got {command!r}") from None
+            self.projector.counters["fallback"] += 1
+            out = np.clip(self.projector.fallback, self.projector.lo, self.projector.hi)
+            return out, ProjectionRecord(status="fallback", was_safe=False, a_raw=a, a_safe=out.copy(),
+                                         active=np.zeros(0, dtype=bool), active_kinds=(), slack=np.zeros(0),
+                                         max_violation=0.0, box_active=np.zeros(2, dtype=bool),
+                                         solve_time_us=0.0, iterations=0, reason="invalid_state")
         a_safe, rec = self.projector.project(command, self._A[:m], self._b[:m], kinds=self._kind[:m])
         return a_safe, rec
 
