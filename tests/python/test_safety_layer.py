@@ -265,3 +265,26 @@ def test_contradictory_rows_from_the_world_give_a_finite_relaxed_command():
     assert rec.status == "relaxed" and np.isfinite(a).all()
     # min (a - 0.2)^2 + (a + 0.5)^2 + (0.5 - a)^2 (lambda_safe 1): a_v = 0.4 / 6; omega untouched
     np.testing.assert_allclose(a, [0.4 / 6.0, 0.3], atol=1e-4)
+
+
+def test_vector_projection_matches_the_single_wrapper_member_by_member():
+    from cdhssrl.envs import make_vec
+    from cdhssrl.safety import SafetyProjectionVec
+
+    ids = episode_ids("water", "train")[:2]
+    vec = SafetyProjectionVec(make_vec("water", 2, dynamics="planar", episodes=ids, max_steps=100))
+    singles = [SafetyProjection(NavigationEnv("water", dynamics="planar", episodes=ids, max_steps=100))
+               for _ in range(2)]
+    vec.reset(seed=0)
+    for i, s in enumerate(singles):
+        s.reset(seed=i)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        a = rng.uniform(-1, 1, (2, 2))
+        a_vec, _ = vec.project(a)
+        for i, s in enumerate(singles):
+            a_one, _ = s.project(a[i])
+            np.testing.assert_allclose(a_vec[i], a_one, atol=1e-7)
+        vec.step(a)
+        for i, s in enumerate(singles):
+            s.step(a[i].astype(np.float32))

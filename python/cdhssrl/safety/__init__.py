@@ -26,7 +26,7 @@ from .projection import (
     project_torch,
 )
 from .risk import OnlineRiskClassifier, RiskModel, label_events, reliability
-from .wrappers import RiskShaping, SafetyProjection
+from .wrappers import RiskShaping, SafetyProjection, SafetyProjectionVec
 
 __all__ = [
     "KINDS",
@@ -44,6 +44,7 @@ __all__ = [
     "Rows",
     "SafetyParams",
     "SafetyProjection",
+    "SafetyProjectionVec",
     "SafetyProjector",
     "label_events",
     "make_safety_params",

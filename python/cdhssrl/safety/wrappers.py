@@ -28,7 +28,7 @@ from .kinds import KINDS
 from .projection import ProjectionRecord, SafetyProjector
 from .risk import OnlineRiskClassifier, RiskModel
 
-__all__ = ["RiskShaping", "SafetyProjection"]
+__all__ = ["RiskShaping", "SafetyProjection", "SafetyProjectionVec"]
 
 
 def _command_of(action: Any) -> tuple[np.ndarray, Any]:
@@ -147,3 +147,49 @@ class RiskShaping(gym.Wrapper):
 def kind_names(codes: np.ndarray) -> list[str]:
     """Kind names of row codes."""
     return [KINDS[int(c)] for c in np.asarray(codes).reshape(-1)]
+
+
+class SafetyProjectionVec(gym.vector.VectorWrapper):
+    """:class:`SafetyProjection` for :class:`cdhssrl.envs.BatchVecEnv`: the rows of all N
+    members are built in one native call (GIL released) and projected by one
+    :class:`BatchProjector` (N persistent OSQP problems behind a vectorised feasibility
+    check). ``infos["safety_status"]`` holds the status code per member
+    (:data:`cdhssrl.safety.STATUSES`) and ``infos["safety_correction"]`` |a_safe - a_raw|.
+    """
+
+    def __init__(self, env: Any, builder: ConstraintBuilder | None = None, *, lambda_safe: float = 1.0,
+                 **projector_kwargs: Any) -> None:
+        from ..envs.vector import BatchVecEnv
+        from .projection import BatchProjector
+
+        if not isinstance(getattr(env, "unwrapped", env), BatchVecEnv):
+            raise TypeError(f"env: expected a cdhssrl BatchVecEnv (make_vec), got {type(env).__name__}")
+        super().__init__(env)
+        self.builder = builder if builder is not None else ConstraintBuilder()
+        lo, hi = self.builder.box()
+        n, m = self.num_envs, self.builder.max_rows
+        self.projector = BatchProjector(n, max_rows=m, lambda_safe=lambda_safe, lo=lo, hi=hi, **projector_kwargs)
+        self._A = np.zeros((n, m, 2))
+        self._b = np.zeros((n, m))
+        self._kind = np.zeros((n, m), dtype=np.uint8)
+        self._count = np.zeros(n, dtype=np.int32)
+        self._builders = [ConstraintBuilder(self.builder.params) for _ in range(n)]
+
+    def project(self, actions: np.ndarray) -> tuple[np.ndarray, Any]:
+        """Safe commands for the members' current states and the batch record."""
+        from .. import _core
+
+        base = self.env.unwrapped
+        cores = [e._core for e in base.envs]
+        natives = [b.native(c) for b, c in zip(self._builders, cores)]
+        _core.safety.build_many(natives, cores, self._A, self._b, self._kind, self._count)
+        return self.projector.project(actions, self._A, self._b, counts=self._count, kinds=self._kind,
+                                      records="arrays")
+
+    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict]:
+        a = np.asarray(actions, dtype=np.float64)
+        a_safe, rec = self.project(a)
+        obs, rewards, terminated, truncated, infos = self.env.step(a_safe)
+        infos["safety_status"] = np.asarray(rec.status)
+        infos["safety_correction"] = np.linalg.norm(a_safe - np.clip(a, -1.0, 1.0), axis=1)
+        return obs, rewards, terminated, truncated, infos
