@@ -58,6 +58,8 @@ void register_safety(py::module_& m) {
   CDHSSRL_FIELD(brake_water, "deceleration for the braking distance afloat (m/s^2)");
   CDHSSRL_FIELD(response_ground, "fraction of a commanded velocity change credited on the ground");
   CDHSSRL_FIELD(response_water, "fraction of a commanded velocity change credited afloat");
+  CDHSSRL_FIELD(priority_collision, "row scale of obstacle, vessel and boundary rows (slack weight squared)");
+  CDHSSRL_FIELD(priority_terrain, "row scale of shore and grounding rows");
   CDHSSRL_FIELD(max_vessels, "nearest vessels that get a row");
   CDHSSRL_FIELD(vessel_range, "vessels farther than this get no row (m)");
   CDHSSRL_FIELD(slope_start, "stability limits start above this slope (rad)");

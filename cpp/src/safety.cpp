@@ -58,6 +58,8 @@ void SafetyParams::validate() const {
   require(sectors >= 1 && sectors <= 64, "sectors", "must be in 1..64");
   require(pos(brake_ground), "brake_ground", "must be finite and > 0");
   require(pos(brake_water), "brake_water", "must be finite and > 0");
+  require(std::isfinite(priority_collision) && priority_collision >= 1.0, "priority_collision", "must be >= 1");
+  require(std::isfinite(priority_terrain) && priority_terrain >= 1.0, "priority_terrain", "must be >= 1");
   require(std::isfinite(response_ground) && response_ground > 0.0 && response_ground <= 1.0, "response_ground",
           "must be in (0, 1]");
   require(std::isfinite(response_water) && response_water > 0.0 && response_water <= 1.0, "response_water",
@@ -226,6 +228,16 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   const double t_ref = afloat ? std::fabs(st.v_ref) / robot_.accel_max : 0.0;
   // Sway decay time afloat, (m + Y_vdot) / Y_v; on the ground lateral friction stops it.
   const double tau_sway = afloat ? (robot_.mass + robot_.added_mass_y) / robot_.damping_y : 0.0;
+  // Yaw decay time afloat, (I_z + N_rdot) / N_r.
+  const double tau_yaw = afloat ? (robot_.inertia_zz() + robot_.added_mass_n) / robot_.damping_n : 0.0;
+  auto priority = [&P](ConstraintKind k) {
+    switch (k) {
+      case ConstraintKind::Obstacle: case ConstraintKind::Vessel: case ConstraintKind::Boundary:
+        return P.priority_collision;
+      case ConstraintKind::Shore: case ConstraintKind::Grounding: return P.priority_terrain;
+      default: return 1.0;
+    }
+  };
   auto add_barrier = [&](const Hit& hit, double qdot_bx, double qdot_by, ConstraintKind kind) {
     double nx, ny;
     const double ex = hit.qx - hit.cx, ey = hit.qy - hit.cy;
@@ -241,10 +253,15 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     // Measured approach speed of the pair now (hull point velocity from u, v, r), split
     // into the part the command controls (surge and yaw: stopped by braking) and the
     // sway, which no command stops (it decays with the sway time constant afloat).
-    const double w_cmd = nx * (b.u - b.r * hit.cy) + ny * (b.r * hit.cx) - (nx * qdot_bx + ny * qdot_by);
+    // Afloat the yaw part decays like the sway (the paddles turn the hull slowly), so it
+    // is kept apart from the surge there; on the ground the tracks stop both at once.
+    const double w_surge = nx * b.u - (nx * qdot_bx + ny * qdot_by);
+    const double w_yaw = ny * (b.r * hit.cx) - nx * (b.r * hit.cy);
     const double w_sway = ny * b.v;
+    const double w_cmd = afloat ? w_surge : w_surge + w_yaw;
     double dbrake = w_cmd > 0.0 ? w_cmd * (t_ref + w_cmd / (2.0 * brake)) : 0.0;
     if (w_sway > 0.0) dbrake += w_sway * tau_sway;
+    if (afloat && w_yaw > 0.0) dbrake += w_yaw * tau_yaw;
     const double h = hit.d - P.margin - dbrake;
     // Commanded part (a fraction kr of it takes effect) and measured part of the hull
     // point's velocity; the sway is never commanded, it stays measured.
@@ -252,7 +269,7 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     const double a1 = kr * (ny * hit.cx - nx * hit.cy) * ws_;
     const double measured = (1.0 - kr) * (nx * (b.u - b.r * hit.cy) + ny * (b.r * hit.cx)) + ny * b.v;
     const double bb = P.gamma * h + nx * qdot_bx + ny * qdot_by - measured;
-    out.add(a0, a1, bb, kind, hit.d);
+    out.add(a0, a1, bb, kind, hit.d, priority(kind));
   };
 
   // ---- static hazards in the window: obstacles, shore, grounding (one row per sector)

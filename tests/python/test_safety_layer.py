@@ -43,7 +43,10 @@ def test_rows_have_kinds_and_unit_normals():
     rows = ConstraintBuilder().rows(env)
     assert rows.A.shape == (len(rows), 2) and rows.kind.shape == (len(rows),)
     assert set(KINDS[k] for k in rows.kind) <= set(KINDS)
-    np.testing.assert_allclose(np.linalg.norm(rows.A, axis=1), 1.0, rtol=1e-12)
+    # rows are scaled by their kind's priority (collision 10, terrain 3, comfort 1)
+    scale = {"obstacle": 10.0, "vessel": 10.0, "boundary": 10.0, "shore": 3.0, "grounding": 3.0}
+    expected = [scale.get(KINDS[k], 1.0) for k in rows.kind]
+    np.testing.assert_allclose(np.linalg.norm(rows.A, axis=1), expected, rtol=1e-12)
     # the stop command is safe wherever the robot is not already inside a margin
     if np.all(rows.b >= 0):
         assert rows.satisfied(np.zeros(2))

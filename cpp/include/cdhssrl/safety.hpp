@@ -26,7 +26,9 @@
 ///    yaw; afloat t_ref = |v_ref| / accel_max, the time the rate-limited belt reference
 ///    takes to come down to zero, during which the paddles still push; on the ground the
 ///    tracks follow the reference, t_ref = 0) and w_y > 0 the sway part, which no command
-///    stops (afloat it decays with tau_sway = (m + Y_vdot) / Y_v = 1.7 s; 0 on the ground).
+///    stops (afloat it decays with tau_sway = (m + Y_vdot) / Y_v = 1.7 s; 0 on the ground);
+///    afloat the yaw part of the approach decays the same way, with tau_yaw =
+///    (I_z + N_rdot) / N_r = 2.1 s.
 ///  - vessel: the same against a vessel's disc, with the vessel's velocity.
 ///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
 ///  - give_way: in water, a vessel on a collision course head-on or crossing from
@@ -68,6 +70,11 @@ struct SafetyParams {
   /// N_r = 2.1 s: 1 - exp(-1 / 1.9) = 0.4.
   double response_ground = 1.0;
   double response_water = 0.4;   ///< the same afloat
+  /// Priorities (row scales) when rows contradict each other: a unit of violation of a
+  /// collision row (obstacle, vessel, boundary) costs priority_collision^2 = 100 times one
+  /// of a comfort row (stability, give-way), a terrain row (shore, grounding) 9 times.
+  double priority_collision = 10.0;
+  double priority_terrain = 3.0;
   int max_vessels = 4;           ///< nearest vessels that get a barrier row
   double vessel_range = 12.0;    ///< vessels farther than this (hull to disc, m) get no row
   // Shoreline stability.
@@ -110,13 +117,16 @@ struct ConstraintSet {
   /// @brief Removes every row.
   void clear() { A.clear(); b.clear(); kind.clear(); distance.clear(); }
   /// @brief Appends a row.
-  /// Rows are stored normalised, |A_i| = 1, so b_i is the command-space distance to the
-  /// row's boundary and a slack is measured in command units; a row with |A_i| ~ 0 (no
-  /// command changes it) is dropped.
-  void add(double a0, double a1, double bb, ConstraintKind k, double d) {
+  /// Rows are stored with |A_i| = scale (the kind's priority, 1 by default), so b_i /
+  /// scale is the command-space distance to the row's boundary; when rows contradict
+  /// each other the projection's slack penalty lambda_safe s_i^2 then weighs a unit of
+  /// command-space violation by scale^2. A row with |A_i| ~ 0 (no command changes it) is
+  /// dropped.
+  void add(double a0, double a1, double bb, ConstraintKind k, double d, double scale = 1.0) {
     const double nrm = std::sqrt(a0 * a0 + a1 * a1);
     if (!(nrm > 1e-9)) return;
-    A.push_back(a0 / nrm); A.push_back(a1 / nrm); b.push_back(bb / nrm); kind.push_back(static_cast<std::uint8_t>(k));
+    const double f = scale / nrm;
+    A.push_back(a0 * f); A.push_back(a1 * f); b.push_back(bb * f); kind.push_back(static_cast<std::uint8_t>(k));
     distance.push_back(d);
   }
 };
