@@ -31,6 +31,7 @@ from .episodes import (
 EnvParams = _core.envs.EnvParams
 TERMINATIONS = ("none", "goal", "collision", "grounding", "rollover", "time_limit")
 MODE_CONTROLS = ("auto", "agent")
+PLANNERS = ("dstar", "greedy")
 DEFAULT_SIZE = {"crossdomain": (120, 120), "water": (120, 120), "dynamic_water": (120, 120), "land": None}
 #: Time limits (control steps at 20 Hz). The procedural benchmarks' 6000 steps (300 s) are
 #: over twice the longest nominal traversal of their test plans (128 s: water legs at the
@@ -102,6 +103,15 @@ class NavigationEnv(gym.Env):
             its tracks (``cdhssrl.envs.dataset_worlds.mvtd_vessels``).
         replan_distance: replan from the robot's position (D* Lite move_start + replan)
             when it strays farther than this from the plan (m).
+        planner: ``dstar`` (default: CD-GRP, the global D* Lite plan) or ``greedy``: a
+            myopic local plan instead (ablation A1 of CD-HSSRL): from the robot's cell, a
+            greedy descent over the 8-neighbours, each step to the passable unvisited
+            neighbour minimising edge cost + straight-line distance to the goal, for at
+            most ``greedy_horizon`` cells (or to the goal or a dead end); recomputed from
+            the robot's position when less than half of it is left, or when the robot
+            strays ``replan_distance`` from it. Guidance, waypoints and the progress
+            reward then follow this local plan.
+        greedy_horizon: the greedy planner's horizon (cells, >= 2).
         render_mode: ``None`` or ``"rgb_array"``.
         **params: any :class:`EnvParams` field (reward weights, lidar, ...).
 
@@ -131,6 +141,8 @@ class NavigationEnv(gym.Env):
         vessels: int = 3,
         vessel_speed: tuple[float, float] = (0.3, 1.0),
         replan_distance: float = 3.0,
+        planner: str = "dstar",
+        greedy_horizon: int = 30,
         waterscenes_root: str | None = None,
         mvtd_root: str | None = None,
         render_mode: str | None = None,
@@ -146,6 +158,10 @@ class NavigationEnv(gym.Env):
             raise ValueError(f"dynamics: unknown backend {dynamics!r}; expected 'ode' or 'planar'")
         if mode_control not in MODE_CONTROLS:
             raise ValueError(f"mode_control: expected 'auto' or 'agent', got {mode_control!r}")
+        if planner not in PLANNERS:
+            raise ValueError(f"planner: expected 'dstar' or 'greedy', got {planner!r}")
+        if isinstance(greedy_horizon, bool) or not isinstance(greedy_horizon, (int, np.integer)) or greedy_horizon < 2:
+            raise ValueError(f"greedy_horizon: expected an integer >= 2 (cells), got {greedy_horizon!r}")
         if split not in SPLITS:
             raise ValueError(f"split: expected one of {', '.join(SPLITS)}, got {split!r}")
         if world not in ("procedural", "sandisland") or (world == "sandisland" and benchmark != "crossdomain"):
@@ -175,6 +191,8 @@ class NavigationEnv(gym.Env):
         self.split = split
         self.render_mode = render_mode
         self.replan_distance = float(replan_distance)
+        self.planner = planner
+        self.greedy_horizon = int(greedy_horizon)
         self._world_opts = WorldOptions(
             benchmark, task, world, tuple(size or DEFAULT_SIZE[benchmark] or (0, 0)), float(resolution),
             obstacle_density, int(vessels), (float(vessel_speed[0]), float(vessel_speed[1])),
@@ -246,13 +264,24 @@ class NavigationEnv(gym.Env):
 
     def _set_plan(self, start: tuple[float, float]) -> None:
         assert self.spec_ is not None and self._planner is not None
-        res = self._planner.replan() if self._plan_xy is not None else self._planner.plan(start, self.spec_.goal)
-        if not res.found:  # the task sampler guarantees a path at reset; keep the old plan otherwise
-            return
-        wps = extract_waypoints(self.spec_.costmap, res)
+        if self.planner == "greedy":
+            cells = greedy_path(self.spec_.costmap, start, self.spec_.goal, self.greedy_horizon)
+            if len(cells) < 2:  # a dead end right here: keep the old plan (if any)
+                if self._plan_xy is not None:
+                    return
+                cells = np.repeat(cells[:1], 2, axis=0)
+            wps = extract_waypoints(self.spec_.costmap, cells)
+            g = self.spec_.costmap.geometry
+            xy = np.stack([g.x0 + (cells[:, 1] + 0.5) * g.resolution, g.y0 + (cells[:, 0] + 0.5) * g.resolution], 1)
+        else:
+            res = self._planner.replan() if self._plan_xy is not None else self._planner.plan(start, self.spec_.goal)
+            if not res.found:  # the task sampler guarantees a path at reset; keep the old plan otherwise
+                return
+            wps = extract_waypoints(self.spec_.costmap, res)
+            xy = res.xy
         codes = {"water": 0, "transition": 1, "land": 2}
         w = np.array([[p.x, p.y, codes[p.domain]] for p in wps], dtype=np.float64)
-        self._plan_xy = np.asarray(res.xy, dtype=np.float64)
+        self._plan_xy = np.asarray(xy, dtype=np.float64)
         self._core.set_plan(self._plan_xy, w[1:] if len(w) > 1 else w)
 
     # ------------------------------------------------------------------ accessors
@@ -363,9 +392,13 @@ class NavigationEnv(gym.Env):
         if self.render_mode is not None:
             st = self._core.state().body
             self._trail.append((st.x, st.y, r.mode))
-        if not r.terminated and not r.truncated and self._core.cross_track > self.replan_distance:
+        if not r.terminated and not r.truncated and (
+                self._core.cross_track > self.replan_distance
+                or (self.planner == "greedy" and self._core.guide_remaining
+                    < 0.5 * self.greedy_horizon * self.spec_.costmap.geometry.resolution)):
             st = self._core.state().body
-            self._planner.move_start((st.x, st.y))
+            if self.planner == "dstar":
+                self._planner.move_start((st.x, st.y))
             self._set_plan((st.x, st.y))
         info = {
             "cost": 1.0 if r.violation else 0.0,
@@ -442,7 +475,53 @@ class NavigationEnv(gym.Env):
         cm = self.spec_.costmap
         changed = cm.set_obstacles(cells, value)
         self._core.update_cells(changed, cm.domain.ravel()[changed], cm.lethal.ravel()[changed])
-        self._planner.update(changed)
-        self._planner.move_start((st.x, st.y))
+        if self.planner == "dstar":
+            self._planner.update(changed)
+            self._planner.move_start((st.x, st.y))
         self._set_plan((st.x, st.y))
         return int(changed.size)
+
+
+def greedy_path(costmap: Any, start: Sequence[float], goal: Sequence[float], horizon: int) -> np.ndarray:
+    """A myopic plan (the ``planner="greedy"`` ablation): ``(n, 2)`` int64 ``(iy, ix)`` cells.
+
+    From the cell of ``start``, each step moves to the passable, not yet visited
+    8-neighbour minimising ``edge cost + |neighbour - goal|`` (edge cost as D* Lite's:
+    ``length * (1 + (G[a] + G[b]) / 2)``, no diagonal past a lethal cell); it stops at the
+    goal's cell, after ``horizon`` moves or at a dead end. No search, no backtracking.
+    """
+    g = costmap.geometry
+    G = np.asarray(costmap.G, dtype=np.float64)
+    lethal = np.asarray(costmap.lethal, dtype=bool)
+    ny, nx = G.shape
+    res = float(g.resolution)
+
+    def cell(p: Sequence[float]) -> tuple[int, int]:
+        ix = int(np.clip(math.floor((p[0] - g.x0) / res), 0, nx - 1))
+        iy = int(np.clip(math.floor((p[1] - g.y0) / res), 0, ny - 1))
+        return iy, ix
+
+    cy, cx = cell(start)
+    gy, gx = cell(goal)
+    path = [(cy, cx)]
+    seen = {(cy, cx)}
+    for _ in range(int(horizon)):
+        if (cy, cx) == (gy, gx):
+            break
+        best, best_f = None, math.inf
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                y, x = cy + dy, cx + dx
+                if (dy == 0 and dx == 0) or not (0 <= y < ny and 0 <= x < nx) or lethal[y, x] or (y, x) in seen:
+                    continue
+                if dy and dx and (lethal[cy, x] or lethal[y, cx]):
+                    continue
+                f = math.hypot(dy, dx) * (1.0 + 0.5 * (G[cy, cx] + G[y, x])) + math.hypot(gy - y, gx - x)
+                if f < best_f:
+                    best, best_f = (y, x), f
+        if best is None:
+            break
+        cy, cx = best
+        path.append(best)
+        seen.add(best)
+    return np.asarray(path, dtype=np.int64).reshape(-1, 2)
