@@ -10,3 +10,15 @@ agent:
   lr: 3.0e-4
   batch_size: 256
   hidden_sizes: [256, 256]
+  # CD-HSSRL (cdhssrl and ablations; docs/agents.md): the paper's settings.
+  buffer_size: 1000000
+  learning_starts: 1000
+  tau: 0.005
+  risk_coef: 1.0
+  correction_coef: 0.1
+  termination_threshold: 0.5
+  lambda_sw: 0.05
+  hssp_batch: 128
+  hssp_epochs: 10
+  hssp_minibatch: 64
+  hssp_ent_coef: 0.01

@@ -1,0 +1,123 @@
+"""CD-HSSRL units: option termination, SMDP returns, the switching loss, configuration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from cdhssrl.agents import HSSP, OptionTransition, smdp_return, switching_loss, termination_reason
+from cdhssrl.agents.cdhssrl_method import resolve_agent_config
+from cdhssrl.agents.options import LAND, TRANSITION, WATER, check_threshold
+from cdhssrl.rl import CategoricalActor, make_generator
+
+U = np.full(3, 1 / 3)
+
+
+def run_rule(seq, option=0, threshold=0.5):
+    """Applies the rule along (domain, waypoint, plan_id, probs) tuples; returns the reasons."""
+    out = []
+    d0, w0, p0 = seq[0][:3]
+    for d, w, p, probs in seq[1:]:
+        out.append(termination_reason(d0, d, w0, w, p == p0, probs, option, threshold))
+        d0, w0, p0 = d, w, p
+    return out
+
+
+def test_entering_transition_terminates_once():
+    seq = [(WATER, 0, 1, U), (WATER, 0, 1, U), (TRANSITION, 0, 1, U), (TRANSITION, 0, 1, U), (LAND, 0, 1, U),
+           (TRANSITION, 0, 1, U)]
+    assert run_rule(seq) == [None, "enter_transition", None, None, "enter_transition"]
+
+
+def test_waypoint_advance_terminates_but_replan_reset_does_not():
+    seq = [(LAND, 0, 1, U), (LAND, 1, 1, U), (LAND, 1, 1, U), (LAND, 0, 2, U), (LAND, 1, 2, U), (LAND, 3, 3, U)]
+    assert run_rule(seq) == ["waypoint", None, None, "waypoint", None]
+
+
+@pytest.mark.parametrize("threshold, fires", [(0.3, False), (0.5, False), (0.7, True), (0.9, True), (1.0, True)])
+def test_threshold(threshold, fires):
+    p = np.array([0.3, 0.1, 0.6])  # p[0] / max = 0.5
+    r = termination_reason(WATER, WATER, 0, 0, True, p, 0, threshold)
+    assert r == ("threshold" if fires else None)
+    # the most probable option never terminates by the threshold
+    assert termination_reason(WATER, WATER, 0, 0, True, p, 2, threshold) is None
+
+
+def test_threshold_validation():
+    for bad in (0.0, -0.1, 1.5, True, "0.5", math.nan):
+        with pytest.raises(ValueError, match="termination_threshold"):
+            check_threshold(bad)
+
+
+def test_option_transition_smdp_return_and_discount():
+    gamma = 0.9
+    rs = [1.0, -2.0, 0.5, 3.0]
+    tr = OptionTransition(np.zeros(4, np.float32), 1, -1.0, 0.0, None, gamma)
+    for r in rs:
+        tr.add(r)
+    expected = 1.0 + 0.9 * -2.0 + 0.81 * 0.5 + 0.729 * 3.0
+    assert tr.k == 4
+    assert tr.ret == pytest.approx(expected)
+    assert tr.disc == pytest.approx(0.9 ** 4)
+    assert smdp_return(rs, gamma) == pytest.approx((expected, 0.9 ** 4))
+    assert not tr.has_prev
+
+
+def test_hssp_gae_uses_per_transition_discount():
+    torch.manual_seed(0)
+    h = HSSP(4, hidden=(8,), batch=2, minibatch=2, epochs=1, gamma=0.9, gae_lambda=1.0,
+             generator=make_generator(0), rng=np.random.default_rng(0))
+    s0, s1, s2 = (np.full(4, v, np.float32) for v in (0.1, 0.2, 0.3))
+    a = OptionTransition(s0, 0, math.log(1 / 3), 0.0, None, 0.9)
+    for r in (1.0, 1.0):
+        a.add(r)
+    b = OptionTransition(s1, 2, math.log(1 / 3), 0.0, s0, 0.9)
+    b.add(2.0)
+    h.finish(a, s1, False, False)
+    assert h.finish(b, s2, True, False)  # ready
+    # With V = 0 stored and lambda = 1: A_b = 2, A_a = 1 + 0.9 + 0.81 * 2 (discount gamma^2).
+    from cdhssrl.rl import gae
+    adv, _ = gae(np.array([[a.ret], [b.ret]]), np.zeros((2, 1)), np.array([[0.0], [1.0]]), np.zeros(1),
+                 np.array([[a.disc], [b.disc]]), 1.0)
+    assert adv[:, 0] == pytest.approx([1.9 + 0.81 * 2.0, 2.0])
+    out = h.update()
+    assert np.isfinite(out["hssp_loss"]) and h.done_transitions == []
+
+
+def test_switching_loss_zero_for_identical_positive_otherwise_and_descends():
+    g = make_generator(0)
+    pol = CategoricalActor(5, 3, (16,), generator=g)
+    x = torch.randn(8, 5, generator=g)
+    y = torch.randn(8, 5, generator=g) * 3
+    ones = torch.ones(8, 1)
+    assert float(switching_loss(pol, x, x, ones, 0.05).detach()) == 0.0
+    assert float(switching_loss(pol, x, y, torch.zeros(8, 1), 0.05).detach()) == 0.0  # no previous decision
+    # make the policy input-sensitive so that different states give different distributions
+    with torch.no_grad():
+        pol.net[-1].weight.mul_(300)
+    l0 = switching_loss(pol, x, y, ones, 0.05)
+    assert float(l0.detach()) > 0
+    opt = torch.optim.SGD(pol.parameters(), lr=0.5)
+    opt.zero_grad()
+    l0.backward()
+    opt.step()
+    assert float(switching_loss(pol, x, y, ones, 0.05).detach()) < float(l0.detach())
+
+
+def test_agent_config_rejects_unknown_names_and_bad_values():
+    with pytest.raises(ValueError, match=r"lamda_sw.*risk_kof|risk_kof.*lamda_sw"):
+        resolve_agent_config({"lamda_sw": 0.1, "risk_kof": 1.0}, "quick")
+    # preset keys shared with other methods are accepted
+    hp = resolve_agent_config({"num_envs": 4}, "quick")
+    assert hp["lambda_sw"] == 0.05 and hp["termination_threshold"] == 0.5
+    with pytest.raises(ValueError, match="hssp_batch"):
+        resolve_agent_config({"hssp_batch": 0})
+    with pytest.raises(ValueError, match="termination_threshold"):
+        resolve_agent_config({"termination_threshold": 0})
+    with pytest.raises(ValueError, match="risk_coef"):
+        resolve_agent_config({"risk_coef": -1.0})
+    # ablation settings override the agent section
+    assert resolve_agent_config({"lambda_sw": 0.3}, None, {"lambda_sw": 0.0})["lambda_sw"] == 0.0
