@@ -121,3 +121,25 @@ def test_agent_config_rejects_unknown_names_and_bad_values():
         resolve_agent_config({"risk_coef": -1.0})
     # ablation settings override the agent section
     assert resolve_agent_config({"lambda_sw": 0.3}, None, {"lambda_sw": 0.0})["lambda_sw"] == 0.0
+
+
+def test_option_tracker_on_a_fake_env_and_timeout():
+    from types import SimpleNamespace
+
+    from cdhssrl.agents import OptionTracker
+
+    plan = np.zeros((2, 2))
+    env = SimpleNamespace(_prev_domain=WATER, _core=SimpleNamespace(next_waypoint=0), plan_xy=plan)
+    t = OptionTracker(0.5)
+    assert t.reset(env) == "start"
+    assert t.step(env, U, 0) is None
+    env._core.next_waypoint = 1
+    assert t.step(env, U, 0) == "waypoint"
+    env._prev_domain = TRANSITION
+    assert t.step(env, U, 0) == "enter_transition"
+    # timeout (extension, off by default): counts steps since the last termination
+    t = OptionTracker(0.5, max_option_steps=3)
+    t.reset(env)
+    assert [t.step(env, U, 0) for _ in range(7)] == [None, None, "timeout", None, None, "timeout", None]
+    with pytest.raises(ValueError, match="max_option_steps"):
+        OptionTracker(0.5, max_option_steps=0)

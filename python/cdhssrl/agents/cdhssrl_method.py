@@ -65,7 +65,7 @@ AGENT_DEFAULTS: dict[str, Any] = {
     "buffer_size": 1_000_000, "learning_starts": 1000, "tau": 0.005, "init_alpha": 1.0,
     "risk_coef": 1.0, "correction_coef": 0.1, "risk_tau": 0.5, "lambda_safe": 1.0, "stats_every": 100,
     # HSSP (PPO on options)
-    "termination_threshold": 0.5, "lambda_sw": 0.05, "hssp_batch": 128, "hssp_epochs": 10,
+    "termination_threshold": 0.5, "max_option_steps": None, "lambda_sw": 0.05, "hssp_batch": 128, "hssp_epochs": 10,
     "hssp_minibatch": 64, "hssp_lr": 3e-4, "hssp_clip": 0.2, "hssp_ent_coef": 0.01, "hssp_gae_lambda": 0.95,
     "hssp_vf_coef": 0.5, "hssp_max_grad_norm": 0.5, "hssp_hidden_sizes": None,
     "collapse_fraction": 0.95, "usage_window": 500,
@@ -119,6 +119,9 @@ def resolve_agent_config(agent: Mapping[str, Any], preset: str | None = None,
         if not 0.0 <= hp[k] <= 1.0:
             raise ValueError(f"agent.{k}: expected a number in [0, 1], got {hp[k]!r}")
     check_threshold(hp["termination_threshold"])
+    v = hp["max_option_steps"]
+    if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
+        raise ValueError(f"agent.max_option_steps: expected null or a positive integer, got {v!r}")
     for k in ("hidden_sizes", "hssp_hidden_sizes"):
         v = hp[k]
         if v is None and k == "hssp_hidden_sizes":
@@ -183,7 +186,7 @@ class CDHSSRL(Method):
                              usage_window=hp["usage_window"], device=device,
                              generator=make_generator(seed + 3), rng=np.random.default_rng([seed, 7]))
         self.tracker = EpisodeTracker()
-        self.options = OptionTracker(hp["termination_threshold"])
+        self.options = OptionTracker(hp["termination_threshold"], hp["max_option_steps"])
         self.risk_coef = float(hp["risk_coef"])
         self.correction_coef = float(hp["correction_coef"])
         self.learning_starts = int(hp["learning_starts"])
@@ -334,7 +337,8 @@ class CDHSSRL(Method):
 
     def controller(self) -> Controller:
         return CDHSSRLController(self.sccc, self.hssp, projection=self.flags["projection"],
-                                 threshold=self.hp["termination_threshold"], lambda_safe=self.hp["lambda_safe"])
+                                 threshold=self.hp["termination_threshold"], lambda_safe=self.hp["lambda_safe"],
+                                 max_option_steps=self.hp["max_option_steps"])
 
     def close(self) -> None:
         self.env.close()
@@ -355,11 +359,11 @@ class CDHSSRLController(Controller):
     mean action of ``pi_L``, projected through the same safety layer (unless A3)."""
 
     def __init__(self, sccc: SCCC, hssp: HSSP | None, *, projection: bool = True, threshold: float = 0.5,
-                 lambda_safe: float = 1.0) -> None:
+                 lambda_safe: float = 1.0, max_option_steps: int | None = None) -> None:
         super().__init__()
         self.sccc, self.hssp = sccc, hssp
         self.safety = SafetyLayer(project=projection, lambda_safe=lambda_safe)
-        self.options = OptionTracker(threshold)
+        self.options = OptionTracker(threshold, max_option_steps)
         self.option = -1
         self._fresh = True
 

@@ -21,6 +21,9 @@ environment step (and forced at episode start). The option in force ``o`` ends
     0.5; the paper studies 0.3 .. 0.9). A higher threshold terminates more readily: at 1
     any option that is not (one of) the most probable ends at once.
 
+(d) ``"timeout"`` (an extension, OFF by default, not in the paper): the option has run
+    ``max_option_steps`` steps. ``None`` (default) keeps the paper's rule (a)-(c).
+
 Plus ``"start"`` at the first step of an episode. At a termination ``pi_H`` picks the
 next option at ``s`` (sampled during training, argmax in evaluation); it may pick the
 same option again (a new option execution begins either way; a *switch* is counted only
@@ -40,7 +43,7 @@ WATER, TRANSITION, LAND = 0, 1, 2
 N_OPTIONS = 3
 OPTION_NAMES = ("water", "transition", "land")
 #: Termination reasons (``None``: the option continues).
-REASONS = ("start", "enter_transition", "waypoint", "threshold")
+REASONS = ("start", "enter_transition", "waypoint", "threshold", "timeout")
 
 
 def check_threshold(threshold: Any) -> float:
@@ -85,8 +88,13 @@ class OptionTracker:
         reason = tracker.step(env, probs, option)   # after each step
     """
 
-    def __init__(self, threshold: float = 0.5) -> None:
+    def __init__(self, threshold: float = 0.5, max_option_steps: int | None = None) -> None:
         self.threshold = check_threshold(threshold)
+        if max_option_steps is not None and (isinstance(max_option_steps, bool) or not isinstance(
+                max_option_steps, (int, np.integer)) or max_option_steps < 1):
+            raise ValueError(f"max_option_steps: expected None or an integer >= 1, got {max_option_steps!r}")
+        self.max_option_steps = None if max_option_steps is None else int(max_option_steps)
+        self._k = 0
         self._domain = -1
         self._waypoint = 0
         self._plan: Any = None
@@ -99,11 +107,19 @@ class OptionTracker:
 
     def reset(self, env: Any) -> str:
         self._domain, self._waypoint, self._plan = self._read(env)
+        self._k = 0
         return "start"
 
     def step(self, env: Any, probs: np.ndarray | None, option: int) -> str | None:
+        """The reason the option in force ends after this step (``None``: it continues);
+        a returned reason starts the count of the next option's steps."""
         domain, waypoint, plan = self._read(env)
         reason = termination_reason(self._domain, domain, self._waypoint, waypoint, plan is self._plan,
                                     probs, option, self.threshold)
         self._domain, self._waypoint, self._plan = domain, waypoint, plan
+        self._k += 1
+        if reason is None and self.max_option_steps is not None and self._k >= self.max_option_steps:
+            reason = "timeout"
+        if reason is not None:
+            self._k = 0
         return reason
