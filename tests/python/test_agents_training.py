@@ -68,7 +68,8 @@ def test_low_level_reward_and_option_bookkeeping():
     for _ in range(150):
         stats = m.train_step()
     assert m.hssp.n_updates >= 1 and np.isfinite(stats["hssp_policy_loss"])
-    assert m.sccc.learner.n_updates == 150 - 64 + 1  # from the step the buffer holds batch_size (64) and np.isfinite(stats["sac_critic_loss"])
+    # updates start once the buffer holds batch_size (64) transitions
+    assert m.sccc.learner.n_updates == 150 - 64 + 1 and np.isfinite(stats["sac_critic_loss"])
     assert abs(sum(stats[f"usage_{k}"] for k in ("water", "transition", "land")) - 1.0) < 1e-9
     assert stats["option_duration"] >= 1.0 and 0.0 <= stats["switch_rate"] <= 1.0
     assert m.tracker.total == 5 and len(m.sccc.buffer) == 150
