@@ -125,3 +125,16 @@ def test_smoke_training_and_eval_checkpoint(method, tmp_path, capsys):
     m = json.loads((tmp_path / "eval" / "metrics.json").read_text())
     assert m["episodes"] == 1 and m["method"] == method
     capsys.readouterr()
+
+
+def test_resume_continues_from_last_checkpoint(tmp_path):
+    from cdhssrl.training.runner import train
+
+    def cfg(steps):
+        return load_config(None, method="cdhssrl", preset="smoke", dynamics="planar", device="cpu", seed=0,
+                           out_dir=str(tmp_path / "run"), env=dict(ENV), total_steps=steps, eval_every=200,
+                           checkpoint_every=100)
+
+    assert train(cfg(200), progress=False).steps == 200
+    res = train(cfg(300), resume=True, progress=False)
+    assert res.resumed_from == 200 and res.steps == 300
