@@ -64,6 +64,9 @@ AGENT_DEFAULTS: dict[str, Any] = {
     # SCCC (SAC)
     "buffer_size": 1_000_000, "learning_starts": 1000, "tau": 0.005, "init_alpha": 1.0,
     "risk_coef": 1.0, "correction_coef": 0.1, "risk_tau": 0.5, "lambda_safe": 1.0, "stats_every": 100,
+    # one SAC update every train_freq env steps (1: Algorithm 1's every step; the quick
+    # preset uses 4 to fit its 10-minute budget on one core, docs/agents.md)
+    "train_freq": 1,
     # HSSP (PPO on options)
     "termination_threshold": 0.5, "max_option_steps": None, "lambda_sw": 0.05, "hssp_batch": 128, "hssp_epochs": 10,
     "hssp_minibatch": 64, "hssp_lr": 3e-4, "hssp_clip": 0.2, "hssp_ent_coef": 0.01, "hssp_gae_lambda": 0.95,
@@ -72,7 +75,8 @@ AGENT_DEFAULTS: dict[str, Any] = {
     # runtime
     "torch_threads": 1,
 }
-_INT_KEYS = ("num_envs", "batch_size", "buffer_size", "learning_starts", "stats_every", "hssp_batch", "hssp_epochs",
+_INT_KEYS = ("num_envs", "batch_size", "buffer_size", "learning_starts", "stats_every", "train_freq", "hssp_batch",
+             "hssp_epochs",
              "hssp_minibatch", "usage_window", "torch_threads")
 _NONNEG_FLOAT = ("risk_coef", "correction_coef", "lambda_sw", "hssp_ent_coef", "hssp_vf_coef")
 _POS_FLOAT = ("lr", "tau", "init_alpha", "risk_tau", "lambda_safe", "hssp_lr", "hssp_clip", "hssp_max_grad_norm")
@@ -191,6 +195,7 @@ class CDHSSRL(Method):
         self.correction_coef = float(hp["correction_coef"])
         self.learning_starts = int(hp["learning_starts"])
         self.stats_every = int(hp["stats_every"])
+        self.train_freq = int(hp["train_freq"])
         self._steps = 0
         self._episodes_started = 0
         self._obs: np.ndarray | None = None
@@ -263,7 +268,8 @@ class CDHSSRL(Method):
         self._risk_w.append(risk)
         self._corr_w.append(corr)
         self._proj_w.append(int(corr > 1e-12))
-        if self._steps >= self.learning_starts and len(self.sccc.buffer) >= self.sccc.batch_size:
+        if (self._steps >= self.learning_starts and len(self.sccc.buffer) >= self.sccc.batch_size
+                and self._steps % self.train_freq == 0):
             want = (self.sccc.learner.n_updates + 1) % self.stats_every == 0
             s = self.sccc.update(stats=want)
             if want:

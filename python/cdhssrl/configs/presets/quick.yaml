@@ -1,7 +1,12 @@
-# quick: 100k environment steps, for development runs and sanity checks of learning.
+# quick: 100k environment steps, under 10 minutes per run on one core (docs/agents.md,
+# "Budgets"): the paper's networks and learning rates, with three budget concessions,
+# each a documented knob: one SAC update every 4 env steps (train_freq), options that end
+# after at most 2 s (max_option_steps 40) so pi_H sees enough decisions for PPO, and a
+# smaller starting entropy coefficient (the env's per-step rewards are ~0.01-0.05, so
+# SB3's alpha 1.0 would drown them for the whole run).
 total_steps: 100000
-eval_every: 10000
-eval_episodes: 20
+eval_every: 25000
+eval_episodes: 6
 checkpoint_every: 10000
 log_every: 1000
 agent:
@@ -11,15 +16,18 @@ agent:
   batch_size: 256
   hidden_sizes: [256, 256]
   # CD-HSSRL (cdhssrl and ablations; docs/agents.md). One environment (num_envs is
-  # ignored: off-policy SAC with one update per env step); the buffer holds the whole run.
+  # ignored: off-policy SAC); the buffer holds the whole run.
   buffer_size: 100000
   learning_starts: 1000
+  train_freq: 4
+  init_alpha: 0.05
   tau: 0.005
   risk_coef: 1.0
   correction_coef: 0.1
   termination_threshold: 0.5
+  max_option_steps: 40
   lambda_sw: 0.05
-  hssp_batch: 128
+  hssp_batch: 64
   hssp_epochs: 10
-  hssp_minibatch: 64
+  hssp_minibatch: 32
   hssp_ent_coef: 0.01
