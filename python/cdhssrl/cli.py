@@ -42,9 +42,17 @@ def _add_plan_parser(sub: Any) -> None:
 
 
 def _add_demo_parser(sub: Any) -> None:
-    p = sub.add_parser("demo", help="the main job: plan across the default multi_transition scene")
+    from .jobs.demo import DEMO_EPISODES, DEMO_STEPS
+
+    p = sub.add_parser("demo", help="the main job: plan, train CD-HSSRL briefly, evaluate, write report.md",
+                       description="Plans the default multi_transition scene, trains CD-HSSRL on the default "
+                       "cross-domain task, evaluates it, the shipped quick-preset checkpoint and the reference "
+                       "controller on the test split, and writes report.md.")
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="scene and training seed (default 0)")
+    p.add_argument("--steps", type=int, default=DEMO_STEPS, help=f"training steps (default {DEMO_STEPS})")
+    p.add_argument("--episodes", type=int, default=DEMO_EPISODES,
+                   help=f"test episodes per method (default {DEMO_EPISODES})")
 
 
 def _add_train_parser(sub: Any) -> None:
@@ -146,7 +154,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .jobs.demo import run_demo
 
-    run_demo(out_dir=args.out, seed=args.seed)
+    if args.steps < 1:
+        raise ValueError(f"--steps: expected a positive integer, got {args.steps}")
+    if args.episodes < 1:
+        raise ValueError(f"--episodes: expected a positive integer, got {args.episodes}")
+    run_demo(out_dir=args.out, seed=args.seed, steps=args.steps, episodes=args.episodes)
     return 0
 
 
@@ -169,60 +181,24 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 #: The paper's metrics, in the order of its tables.
-PAPER_METRICS = ("SR", "CR", "SVR", "APL", "ANT", "EC", "SSI", "CTS")
+from .jobs.evaluate import PAPER_METRICS  # noqa: E402  (re-exported for callers)
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    import math
     from pathlib import Path
 
-    from ._io import atomic_write_bytes, atomic_write_json
-    from .episodes import save_npz
-    from .evaluation import evaluate
-    from .metrics import compute_metrics, markdown_table
-    from .training import get_method, load_checkpoint, load_config, make_env_factory, resolve_device
+    from .jobs.evaluate import evaluate_to, load_method
 
-    device = resolve_device(args.device)
-    if args.checkpoint:
-        payload = load_checkpoint(args.checkpoint)
-        stored = dict(payload["config"] or {})
-        for k in ("benchmark", "task", "dynamics"):
-            if getattr(args, k) is not None:
-                stored[k] = getattr(args, k)
-        if args.benchmark is not None and args.task is None and args.benchmark != "crossdomain":
-            stored["task"] = None
-        stored["device"] = args.device
-        cfg = load_config(stored)
-        method = get_method(cfg.method)(cfg, make_env_factory(cfg), device)
-        method.load_state_dict(payload["state"])
-        source = str(args.checkpoint)
-    else:
-        cfg = load_config(None, method=args.method, benchmark=args.benchmark, task=args.task,
-                          dynamics=args.dynamics, device=args.device, preset="smoke")
-        method = get_method(cfg.method)(cfg, make_env_factory(cfg), device)
-        if method.trainable:
-            raise ValueError(f"method: {cfg.method!r} must be trained first; evaluate its checkpoint "
-                             "with --checkpoint")
-        source = f"method {cfg.method}"
-    env_kwargs = {k: v for k, v in cfg.env.items() if k != "episodes"}
-    logs = evaluate(method.controller(), cfg.benchmark, split=args.split, episodes=args.episodes, seed=args.seed,
-                    dynamics=cfg.dynamics, task=cfg.task, **env_kwargs)
-    method.close()
-    env_info = {"benchmark": cfg.benchmark, "task": cfg.task, "dynamics": cfg.dynamics, "env": env_kwargs}
-    for log in logs:
-        log.extra["env"] = env_info
-    m = compute_metrics(logs)
-    out = Path(args.out)
+    method, cfg = load_method(args.checkpoint, method=args.method, device=args.device, benchmark=args.benchmark,
+                              task=args.task, dynamics=args.dynamics)
     label = cfg.method if not args.checkpoint else f"{cfg.method} ({Path(args.checkpoint).name})"
-    summary = {"method": cfg.method, "source": source, "benchmark": cfg.benchmark, "task": cfg.task,
-               "dynamics": cfg.dynamics, "split": args.split, "episodes": len(logs), "seed": args.seed,
-               "metrics": {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}}
-    atomic_write_json(out / "metrics.json", summary)
-    table = markdown_table([{"method": label, **{k: m[k] for k in PAPER_METRICS}}], ["method", *PAPER_METRICS])
-    atomic_write_bytes(out / "metrics.md", (f"{cfg.benchmark} {args.split}, {len(logs)} episodes "
-                                            f"({cfg.dynamics})\n\n{table}\n").encode("utf-8"))
-    save_npz(out / "episodes.npz", logs)
-    print(table)
+    try:
+        res = evaluate_to(args.out, method, cfg, split=args.split, episodes=args.episodes, seed=args.seed,
+                          label=label)
+    finally:
+        method.close()
+    out = Path(args.out)
+    print(res["table"])
     print(f"wrote {out / 'metrics.json'}, {out / 'metrics.md'} and {out / 'episodes.npz'}")
     return 0
 

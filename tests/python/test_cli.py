@@ -89,13 +89,19 @@ def test_bad_input_is_a_clear_error(argv, needle, capsys, tmp_path) -> None:
     assert "error" in err and needle in err
 
 
-def test_demo_prints_the_summary(tmp_path, capsys) -> None:
+def test_demo_plans_trains_evaluates_and_reports(tmp_path, capsys) -> None:
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out)]) == 0
+    assert main(["demo", "--out", str(out), "--steps", "300", "--episodes", "1"]) == 0
     printed = capsys.readouterr().out
-    for word in ("path length", "cost", "domain transitions", "planning time", "replan"):
+    for word in ("path length", "cost", "domain transitions", "planning time", "replan", "report.md"):
         assert word in printed
-    s = json.loads((out / "plan.json").read_text())
+    report = (out / "report.md").read_text()
+    assert "| reference controller |" in report and "CD-HSSRL (this run, 300 steps)" in report
+    d = json.loads((out / "demo.json").read_text())
+    assert d["train"]["steps"] == 300 and len(d["eval"]) >= 2
+    for e in d["eval"]:
+        assert set(("SR", "CR", "CTS")) <= set(e["metrics"])
+    s = json.loads((out / "plan" / "plan.json").read_text())
     assert s["found"] and "land" in s["domain_sequence"][1:-1]
     assert s["replan"]["dstar_cost"] == pytest.approx(s["replan"]["astar_cost"], rel=1e-9)
 

@@ -67,6 +67,10 @@ AGENT_DEFAULTS: dict[str, Any] = {
     # one SAC update every train_freq env steps (1: Algorithm 1's every step; the quick
     # preset uses 4 to fit its 10-minute budget on one core, docs/agents.md)
     "train_freq": 1,
+    # time limit of the training episodes (control steps; None: the benchmark's own, e.g.
+    # 6000 on crossdomain). Shorter training episodes give more starts per budget;
+    # evaluation always uses the benchmark's limit.
+    "train_max_steps": None,
     # HSSP (PPO on options)
     "termination_threshold": 0.5, "max_option_steps": None, "lambda_sw": 0.05, "hssp_batch": 128, "hssp_epochs": 10,
     "hssp_minibatch": 64, "hssp_lr": 3e-4, "hssp_clip": 0.2, "hssp_ent_coef": 0.01, "hssp_gae_lambda": 0.95,
@@ -123,6 +127,9 @@ def resolve_agent_config(agent: Mapping[str, Any], preset: str | None = None,
         if not 0.0 <= hp[k] <= 1.0:
             raise ValueError(f"agent.{k}: expected a number in [0, 1], got {hp[k]!r}")
     check_threshold(hp["termination_threshold"])
+    v = hp["train_max_steps"]
+    if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
+        raise ValueError(f"agent.train_max_steps: expected null or a positive integer, got {v!r}")
     v = hp["max_option_steps"]
     if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
         raise ValueError(f"agent.max_option_steps: expected null or a positive integer, got {v!r}")
@@ -169,7 +176,8 @@ class CDHSSRL(Method):
         config.env.update(needs)
         torch.set_num_threads(int(hp["torch_threads"]))
         seed = int(config.seed)
-        self.env = env_factory("train")
+        tms = hp["train_max_steps"]
+        self.env = env_factory("train") if tms is None else env_factory("train", max_steps=int(tms))
         obs_dim = int(self.env.observation_space.shape[0])
         hidden = tuple(int(h) for h in hp["hidden_sizes"])
         self.gamma = float(hp["gamma"])

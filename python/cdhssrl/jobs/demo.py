@@ -1,13 +1,25 @@
-"""The main job (``make demo``): plan across the default multi_transition scene, then replan.
+"""The main job (``make demo``): plan, train CD-HSSRL, evaluate, report.
 
-It generates the default lagoon world (water, a land strip, an inland lagoon), samples a
-multi_transition task (start and goal in water, the path must cross land), plans it with
-D* Lite, writes ``plan.png`` and ``plan.json``, then drops a 6 x 6 m obstacle on the path
-ahead of the robot and compares D* Lite's incremental replan with A* from scratch.
+1. **Plan** the default multi_transition scene with CD-GRP (D* Lite) and replan after a
+   new obstacle (``plan/``; the planner's figures).
+2. **Train** CD-HSSRL on the default cross-domain task (``crossdomain``, the three tasks
+   mixed, ode backend) with the ``quick`` preset's settings and a budget of
+   :data:`DEMO_STEPS` environment steps, so the job ends within about 10 minutes on
+   2 cores (``train/``: checkpoints, progress.csv, TensorBoard events).
+3. **Evaluate** on the first :data:`DEMO_EPISODES` test episodes: the checkpoint just
+   trained, the shipped checkpoint of the documented quick-preset run (``data/checkpoints``,
+   its command, seed and commit in the manifest beside it) and the reference controller,
+   each into ``eval/<name>/`` (metrics.json, metrics.md, episodes.npz).
+4. **Report** ``report.md``: the paper's metrics for the three, the training curve,
+   trajectories coloured by mode and mode-over-time figures.
+
+A budget this short cannot show what the method reaches; the shipped checkpoint shows
+the quick preset's result, and docs/benchmarks.md the 5-seed figures.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
@@ -15,66 +27,159 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_json
-from .plan import World, plan_on_world
+from .._io import atomic_write_bytes, atomic_write_json
+from .evaluate import PAPER_METRICS, evaluate_to, load_method
+from .plan_demo import run_plan_demo
+
+#: Environment steps of the demo's training run.
+DEMO_STEPS = 20_000
+#: Test episodes each method is evaluated on.
+DEMO_EPISODES = 30
+#: The shipped checkpoint (quick preset, seed 0) and its manifest.
+SHIPPED = Path(__file__).resolve().parent.parent / "data" / "checkpoints" / "cdhssrl_quick_seed0.pt"
 
 
-def run_demo(out_dir: str | os.PathLike[str] = "out/demo", seed: int = 0) -> dict[str, Any]:
-    """Runs the demo and prints where its outputs are."""
-    from .. import scenarios
-    from ..costmap import build_cost_map
-    from ..planning import DStarLite, astar
+def _fmt(v: Any) -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "n/a"
+    return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+
+def _figures(logs: list[Any], out: Path, stem: str) -> list[str]:
+    from ..plots.episodes import plot_mode_timeline, plot_trajectories
+
+    chosen = logs[:3]
+    files = []
+    try:
+        plot_trajectories(chosen, out=out / f"{stem}_trajectories.png")
+        files.append(f"{stem}_trajectories.png")
+        plot_mode_timeline(chosen, out=out / f"{stem}_modes.png")
+        files.append(f"{stem}_modes.png")
+    except (ValueError, TypeError) as e:  # a figure must not lose the report
+        print(f"figure {stem}: skipped ({e})")
+    return files
+
+
+def _curve(progress_csv: Path, out: Path) -> str | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not progress_csv.exists():
+        return None
+    rows = progress_csv.read_text().splitlines()
+    if len(rows) < 2:
+        return None
+    head = rows[0].split(",")
+    data = [r.split(",") for r in rows[1:]]
+    col = {n: i for i, n in enumerate(head)}
+
+    def series(name: str) -> np.ndarray:
+        return np.array([float(r[col[name]]) if r[col[name]] not in ("", "nan") else np.nan for r in data])
+
+    step = series("step")
+    fig, ax = plt.subplots(1, 2, figsize=(8, 3))
+    ax[0].plot(step, series("ep_return"))
+    ax[0].set_xlabel("environment steps")
+    ax[0].set_ylabel("mean training return (recent episodes)")
+    if "train/switch_rate" in col:
+        ax[1].plot(step, series("train/switch_rate"), label="switch rate")
+    for name in ("water", "transition", "land"):
+        key = f"train/usage_{name}"
+        if key in col:
+            ax[1].plot(step, series(key), label=f"usage {name}")
+    ax[1].set_xlabel("environment steps")
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "training_curve.png", dpi=110)
+    plt.close(fig)
+    return "training_curve.png"
+
+
+def run_demo(out_dir: str | os.PathLike[str] = "out/demo", seed: int = 0, steps: int = DEMO_STEPS,
+             episodes: int = DEMO_EPISODES) -> dict[str, Any]:
+    """Runs the main job and prints where its outputs are."""
+    from ..training import load_config
+    from ..training.runner import train
 
     out = Path(out_dir)
-    scene, task = scenarios.default_scene(seed=seed)
-    world = World(scene.terrain, scene.name, tuple(task.start), tuple(task.goal),
-                  {"kind": scene.kind, "seed": seed, "task": task.task})
-    print(f"scene: {scene.name}, {scene.terrain.shape[0]}x{scene.terrain.shape[1]} cells at "
-          f"{scene.terrain.resolution} m; task {task.task} from {_fmt(task.start)} to {_fmt(task.goal)}")
-    summary = plan_on_world(world, planner="dstar", out_dir=out)
-    if not summary["found"]:
-        print(f"no path: {summary['reason']}")
-        return summary
-    print(f"path length {summary['length_m']:.1f} m, cost {summary['cost']:.1f}, "
-          f"{summary['transitions']} domain transitions ({' -> '.join(summary['domain_sequence'])}), "
-          f"planning time {summary['time_ms']:.1f} ms")
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    print("1/4 planning the default multi_transition scene (CD-GRP)")
+    plan = run_plan_demo(out / "plan", seed=seed)
 
-    # Replanning: a new obstacle appears on the path, 40 cells ahead of the robot.
-    costmap = build_cost_map(scene.terrain)
-    planner = DStarLite(costmap)
-    first = planner.plan(world.start, world.goal)
-    k = min(len(first.cells) - 1, 20)
-    robot = tuple(first.xy[k])
-    ahead = first.cells[min(len(first.cells) - 1, k + 40)]
-    half = max(1, int(round(3.0 / scene.terrain.resolution)))
-    ny, nx = scene.terrain.shape
-    iy, ix = np.meshgrid(np.arange(max(0, ahead[0] - half), min(ny, ahead[0] + half)),
-                         np.arange(max(0, ahead[1] - half), min(nx, ahead[1] + half)), indexing="ij")
-    cells = np.ravel_multi_index((iy.ravel(), ix.ravel()), (ny, nx))
-    t0 = time.perf_counter()
-    changed = costmap.set_obstacles(cells, 1)
-    update_ms = (time.perf_counter() - t0) * 1e3
-    planner.move_start(robot)
-    planner.update(changed)
-    re = planner.replan()
-    ref = astar(costmap, robot, world.goal)
-    replan = {
-        "obstacle_cells": int(cells.size),
-        "changed_cells": int(changed.size),
-        "costmap_update_ms": update_ms,
-        "dstar_replan_ms": re.time_ms,
-        "astar_from_scratch_ms": ref.time_ms,
-        "dstar_cost": re.cost if re.found else None,
-        "astar_cost": ref.cost if ref.found else None,
-    }
-    summary["replan"] = replan
-    atomic_write_json(out / "plan.json", summary)
-    if re.found:
-        print(f"replan after a new {2 * half}x{2 * half}-cell obstacle: D* Lite {re.time_ms:.2f} ms vs A* from "
-              f"scratch {ref.time_ms:.2f} ms (costs {re.cost:.2f} / {ref.cost:.2f})")
-    print(f"outputs: {out / 'plan.png'} and {out / 'plan.json'}")
+    print(f"2/4 training CD-HSSRL on crossdomain (mixed tasks, ode), {steps} steps, seed {seed}")
+    run_dir = out / "train"
+    cfg = load_config(None, method="cdhssrl", benchmark="crossdomain", task="mixed", preset="quick", seed=seed,
+                      total_steps=steps, dynamics="ode", out_dir=str(run_dir), eval_every=steps, eval_episodes=4,
+                      checkpoint_every=max(1, steps // 4))
+    res = train(cfg, resume=True, progress=True, command=["cdhssrl", "demo", "--out", str(out), "--seed", str(seed)])
+    ckpt = res.best_checkpoint or res.last_checkpoint
+    print(f"    {res.steps} steps in {res.wall_time:.0f} s -> {ckpt}")
+
+    print(f"3/4 evaluating on {episodes} test episodes")
+    results: list[dict[str, Any]] = []
+    sources: list[tuple[str, Any, Any]] = []
+    m, c = load_method(ckpt)
+    sources.append((f"CD-HSSRL (this run, {res.steps} steps)", m, c))
+    manifest = None
+    if SHIPPED.exists():
+        m2, c2 = load_method(SHIPPED)
+        man = SHIPPED.with_suffix(".json")
+        manifest = json.loads(man.read_text()) if man.exists() else None
+        sources.append(("CD-HSSRL (shipped quick-preset checkpoint)", m2, c2))
+    else:
+        print(f"    no shipped checkpoint at {SHIPPED}")
+    m3, c3 = load_method(None, method="reference", benchmark="crossdomain", task="mixed", dynamics="ode")
+    sources.append(("reference controller", m3, c3))
+    for k, (label, meth, conf) in enumerate(sources):
+        t0 = time.perf_counter()
+        r = evaluate_to(out / "eval" / f"m{k}", meth, conf, split="test", episodes=episodes, seed=0, label=label)
+        meth.close()
+        mm = r["metrics_raw"]
+        print(f"    {label}: SR {_fmt(mm['SR'])} CR {_fmt(mm['CR'])} CTS {_fmt(mm['CTS'])} "
+              f"({time.perf_counter() - t0:.0f} s)")
+        results.append(r)
+
+    print("4/4 writing the report")
+    figs: dict[str, list[str]] = {}
+    for k, r in enumerate(results):
+        figs[r["label"]] = _figures(r["logs"], out, f"m{k}")
+    curve = _curve(run_dir / "progress.csv", out)
+    lines = ["# CD-HSSRL demo report", "",
+             f"Generated by `make demo` (`cdhssrl demo --out {out}`), seed {seed}, "
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, total {time.perf_counter() - t_start:.0f} s.", "",
+             "## Evaluation", "",
+             f"crossdomain, test split, the first {episodes} episodes (the three tasks in turn), ode backend. "
+             "Metrics as defined in `cdhssrl.metrics` (paper Eq. 23-30).", "",
+             "| method | " + " | ".join(PAPER_METRICS) + " |", "|---|" + "---|" * len(PAPER_METRICS)]
+    for r in results:
+        mm = r["metrics_raw"]
+        lines.append(f"| {r['label']} | " + " | ".join(_fmt(mm[k]) for k in PAPER_METRICS) + " |")
+    lines += ["", f"This run trained for {res.steps} environment steps ({res.wall_time:.0f} s): far too few for "
+              "the method to learn the task; it shows the pipeline end to end. The shipped checkpoint is the "
+              "quick preset's 100k-step run; docs/benchmarks.md has the 5-seed figures with 95 % intervals."]
+    if manifest:
+        lines += ["", "Shipped checkpoint: `" + str(SHIPPED.name) + "`, made by `" + str(manifest.get("command")) +
+                  f"` (seed {manifest.get('seed')}, commit {manifest.get('commit')})."]
+    if plan.get("found"):
+        lines += ["", "## Planning (CD-GRP)", "",
+                  f"Default scene: path {plan['length_m']:.1f} m, cost {plan['cost']:.1f}, {plan['transitions']} "
+                  f"domain transitions ({' -> '.join(plan['domain_sequence'])}), {plan['time_ms']:.1f} ms. "
+                  f"Replan after a new obstacle: D* Lite {plan['replan']['dstar_replan_ms']:.2f} ms vs A* from scratch "
+                  f"{plan['replan']['astar_from_scratch_ms']:.2f} ms. Figure: `plan/plan.png`.", ""]
+    if curve:
+        lines += ["## Training", "", f"![training curve]({curve})", ""]
+    lines += ["## Episodes", ""]
+    for label, files in figs.items():
+        if files:
+            lines.append(f"{label}: " + ", ".join(f"![{f}]({f})" for f in files))
+            lines.append("")
+    report = out / "report.md"
+    atomic_write_bytes(report, ("\n".join(lines) + "\n").encode("utf-8"))
+    summary = {"report": str(report), "train": res.to_dict(),
+               "eval": [{"label": r["label"], "metrics": r["metrics"]} for r in results]}
+    atomic_write_json(out / "demo.json", summary)
+    print(f"wrote {report} (and {out / 'demo.json'}, eval/, train/, plan/)")
     return summary
-
-
-def _fmt(p: Any) -> str:
-    return f"({p[0]:.1f}, {p[1]:.1f}) m"

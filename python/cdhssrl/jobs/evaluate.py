@@ -1,0 +1,78 @@
+"""Evaluation jobs shared by ``cdhssrl eval`` and the main job: a checkpoint or an
+untrained method on a benchmark split's fixed episodes, with metrics and output files."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_write_bytes, atomic_write_json
+
+#: The paper's metrics (Eq. 23-30), in table order.
+PAPER_METRICS = ("SR", "CR", "SVR", "APL", "ANT", "EC", "SSI", "CTS")
+
+
+def load_method(checkpoint: str | Path | None = None, *, method: str | None = None, device: str = "cpu",
+                benchmark: str | None = None, task: str | None = None, dynamics: str | None = None) -> tuple[Any, Any]:
+    """``(method, config)`` from a checkpoint (its stored configuration, with the given
+    benchmark / task / dynamics overriding it) or an untrained method by name.
+
+    Raises:
+        ValueError: a corrupt or mismatched checkpoint, an unknown method, or a method that
+            must be trained first.
+    """
+    from ..training import get_method, load_checkpoint, load_config, make_env_factory, resolve_device
+
+    dev = resolve_device(device)
+    if checkpoint is not None:
+        payload = load_checkpoint(checkpoint)
+        stored = dict(payload["config"] or {})
+        for k, v in (("benchmark", benchmark), ("task", task), ("dynamics", dynamics)):
+            if v is not None:
+                stored[k] = v
+        if benchmark is not None and task is None and benchmark != "crossdomain":
+            stored["task"] = None
+        stored["device"] = device
+        stored.pop("out_dir", None)
+        cfg = load_config(stored)
+        m = get_method(cfg.method)(cfg, make_env_factory(cfg), dev)
+        m.load_state_dict(payload["state"])
+        return m, cfg
+    if method is None:
+        raise ValueError("method: give a checkpoint or a method name")
+    cfg = load_config(None, method=method, benchmark=benchmark or "crossdomain", task=task, dynamics=dynamics or "ode",
+                      device=device, preset="smoke")
+    m = get_method(cfg.method)(cfg, make_env_factory(cfg), dev)
+    if m.trainable:
+        raise ValueError(f"method: {cfg.method!r} must be trained first; evaluate its checkpoint with --checkpoint")
+    return m, cfg
+
+
+def evaluate_to(out: str | Path, method: Any, cfg: Any, *, split: str = "test", episodes: int | None = 100,
+                seed: int = 0, label: str | None = None) -> dict[str, Any]:
+    """Runs ``method.controller()`` on the split's first ``episodes`` episodes; writes
+    ``metrics.json``, ``metrics.md`` and ``episodes.npz`` under ``out``; returns the summary
+    (``metrics`` and ``logs`` included)."""
+    from ..episodes import save_npz
+    from ..evaluation import evaluate
+    from ..metrics import compute_metrics, markdown_table
+
+    env_kwargs = {k: v for k, v in cfg.env.items() if k != "episodes"}
+    logs = evaluate(method.controller(), cfg.benchmark, split=split, episodes=episodes, seed=seed,
+                    dynamics=cfg.dynamics, task=cfg.task, **env_kwargs)
+    env_info = {"benchmark": cfg.benchmark, "task": cfg.task, "dynamics": cfg.dynamics, "env": env_kwargs}
+    for log in logs:
+        log.extra["env"] = env_info
+    m = compute_metrics(logs)
+    out = Path(out)
+    label = label or cfg.method
+    summary = {"method": cfg.method, "label": label, "benchmark": cfg.benchmark, "task": cfg.task,
+               "dynamics": cfg.dynamics, "split": split, "episodes": len(logs), "seed": seed,
+               "metrics": {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}}
+    atomic_write_json(out / "metrics.json", summary)
+    table = markdown_table([{"method": label, **{k: m[k] for k in PAPER_METRICS}}], ["method", *PAPER_METRICS])
+    atomic_write_bytes(out / "metrics.md", (f"{cfg.benchmark} {split}, {len(logs)} episodes "
+                                            f"({cfg.dynamics})\n\n{table}\n").encode("utf-8"))
+    save_npz(out / "episodes.npz", logs)
+    return {**summary, "metrics_raw": m, "logs": logs, "table": table}
