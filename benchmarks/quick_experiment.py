@@ -1,0 +1,111 @@
+"""The quick-preset experiment: CD-HSSRL, the A2 flat ablation and the reference
+controller on CrossDomain-v0 (the three tasks mixed, ode backend), 5 seeds.
+
+For each method and seed: ``cdhssrl train --preset quick`` (at most 100k environment
+steps), then ``cdhssrl eval`` of its best validation checkpoint on the first ``--episodes``
+test episodes. The reference controller needs no training: it is evaluated once on the
+same episodes (it is deterministic; its seed only matters with perception noise).
+Runs go through ``--jobs`` worker processes (one core each). The table aggregates the
+per-seed metrics: mean and Student-t 95 % interval over seeds
+(:func:`cdhssrl.metrics.aggregate`), plus wall time and training throughput per run.
+
+Example:
+    python benchmarks/quick_experiment.py --seeds 0 1 2 3 4 --jobs 2 --out runs/quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+METRICS = ("SR", "CR", "SVR", "SSI", "CTS", "EC", "APL")
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-c", "import sys; from cdhssrl.cli import main; sys.exit(main())", *args]
+
+
+def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None) -> dict[str, Any]:
+    run = out / method / f"seed{seed}"
+    log = out / "logs" / f"{method}-seed{seed}.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    with open(log, "a") as fh:
+        if method != "reference":
+            cmd = _cli("train", "--benchmark", "crossdomain", "--task", "mixed", "--method", method, "--preset",
+                       "quick", "--seed", str(seed), "--dynamics", "ode", "--out", str(run), "--quiet", "--resume")
+            if steps is not None:
+                cmd += ["--steps", str(steps)]
+            subprocess.run(cmd, stdout=fh, stderr=subprocess.STDOUT, check=True)
+            t_train = time.time() - t0
+            res = json.loads((run / "results.json").read_text())
+            ckpt = res.get("best_checkpoint") or res["last_checkpoint"]
+            ev = _cli("eval", "--checkpoint", str(ckpt), "--split", "test", "--episodes", str(episodes),
+                      "--out", str(run / "test"))
+        else:
+            t_train, res = 0.0, {}
+            ev = _cli("eval", "--method", "reference", "--benchmark", "crossdomain", "--task", "mixed",
+                      "--dynamics", "ode", "--split", "test", "--episodes", str(episodes), "--seed", str(seed),
+                      "--out", str(run / "test"))
+        subprocess.run(ev, stdout=fh, stderr=subprocess.STDOUT, check=True)
+    m = json.loads((run / "test" / "metrics.json").read_text())["metrics"]
+    return {"method": method, "seed": seed, "metrics": m, "train_s": t_train, "total_s": time.time() - t0,
+            "steps": res.get("steps"), "best_step": res.get("best_step")}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--methods", nargs="+", default=["cdhssrl", "a2_flat"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=None, help="override the preset's 100k steps")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--no-reference", action="store_true")
+    ap.add_argument("--out", default="runs/quick")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    todo = [(m, s) for s in args.seeds for m in args.methods]
+    if not args.no_reference:
+        todo.append(("reference", args.seeds[0]))
+    env = dict(os.environ)
+    results: list[dict[str, Any]] = []
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        futs = [pool.submit(run_one, m, s, out, args.episodes, args.steps) for m, s in todo]
+        for f in futs:
+            try:
+                r = f.result()
+            except subprocess.CalledProcessError as e:
+                print(f"run failed: {e}", file=sys.stderr)
+                continue
+            results.append(r)
+            print(f"{r['method']} seed {r['seed']}: SR {r['metrics'].get('SR')} CR {r['metrics'].get('CR')} "
+                  f"CTS {r['metrics'].get('CTS')} (train {r['train_s']:.0f} s, total {r['total_s']:.0f} s)", flush=True)
+    del env
+    from cdhssrl.metrics import aggregate, format_cell
+
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+    print()
+    print("| method | seeds | " + " | ".join(METRICS) + " | train min/run |")
+    print("|---|---|" + "---|" * len(METRICS) + "---|")
+    for m in [*args.methods, "reference"]:
+        rs = [r for r in results if r["method"] == m]
+        if not rs:
+            continue
+        agg = aggregate([{k: (float("nan") if r["metrics"].get(k) is None else r["metrics"][k]) for k in METRICS}
+                         for r in rs])
+        cells = [format_cell(agg[k]) for k in METRICS]
+        tmin = sum(r["train_s"] for r in rs) / len(rs) / 60.0
+        print(f"| {m} | {len(rs)} | " + " | ".join(cells) + f" | {tmin:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
