@@ -153,6 +153,10 @@ def test_risk_model_analytic_values_and_monotonicity():
     pred = np.array([[0.0, np.inf, 0.2], [1.0, np.inf, 0.2], [np.inf, 2.0, 1.0], [np.inf, np.inf, 3.0]])
     p = m.probability_from(pred)
     np.testing.assert_allclose(p, [1.0, math.exp(-1.0 / 0.5), math.exp(-2.0 / 0.5), 0.0])
+    # per step: the horizon's probability spread over its 40 steps
+    ps = m.step_probability_from(pred)
+    np.testing.assert_allclose(ps, 1.0 - (1.0 - p) ** (1.0 / 40.0))
+    assert ps[0] == 1.0 and ps[3] == 0.0 and 0 < ps[1] < p[1]
     live = m.probability(env, np.array([[1.0, 0.0], [0.0, 0.0]]))
     assert live.shape == (2,) and np.all((0 <= live) & (live <= 1))
     assert live[1] <= live[0] + 1e-12  # standing still is no riskier than full speed

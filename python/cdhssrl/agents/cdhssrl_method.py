@@ -63,7 +63,7 @@ AGENT_DEFAULTS: dict[str, Any] = {
     "num_envs": 1, "gamma": 0.99, "lr": 3e-4, "batch_size": 256, "hidden_sizes": [256, 256],
     # SCCC (SAC)
     "buffer_size": 1_000_000, "learning_starts": 1000, "tau": 0.005, "init_alpha": 1.0,
-    "risk_coef": 1.0, "correction_coef": 0.1, "risk_tau": 0.5, "lambda_safe": 1.0, "stats_every": 100,
+    "risk_coef": 1.0, "correction_coef": 0.01, "risk_tau": 0.5, "lambda_safe": 1.0, "stats_every": 100,
     # one SAC update every train_freq env steps (1: Algorithm 1's every step; the quick
     # preset uses 4 to fit its 10-minute budget on one core, docs/agents.md)
     "train_freq": 1,

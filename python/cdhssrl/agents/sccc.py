@@ -61,8 +61,9 @@ class SafetyLayer:
         return a_safe
 
     def risk(self, env: Any, a: np.ndarray) -> float:
-        """P(collision or grounding | s, a) at the env's current state."""
-        return float(self.risk_model.probability(env, np.asarray(a, dtype=np.float64))[0])
+        """P(collision or grounding at this step | s, a) at the env's current state (the
+        risk model's per-step probability, :meth:`RiskModel.step_probability`)."""
+        return float(self.risk_model.step_probability(env, np.asarray(a, dtype=np.float64))[0])
 
 
 class SCCC:

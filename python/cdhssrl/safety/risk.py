@@ -64,12 +64,17 @@ class RiskModel:
         tau: the analytic estimate's time scale (s), > 0.
         coef: ``None`` for the analytic estimate, or 4 logistic coefficients
             ``(w_collision, w_grounding, w_clearance, bias)`` from :meth:`fit`.
+        steps_per_horizon: control steps in the prediction horizon (2 s at 20 Hz: 40),
+            for the per-step probability of the shaped reward.
     """
 
     def __init__(self, builder: ConstraintBuilder | None = None, *, tau: float = 0.5,
-                 coef: Any = None) -> None:
+                 coef: Any = None, steps_per_horizon: int = 40) -> None:
         if not (isinstance(tau, (int, float)) and math.isfinite(tau) and tau > 0):
             raise ValueError(f"tau: expected a finite number > 0, got {tau!r}")
+        if isinstance(steps_per_horizon, bool) or not isinstance(steps_per_horizon, int) or steps_per_horizon < 1:
+            raise ValueError(f"steps_per_horizon: expected a positive integer, got {steps_per_horizon!r}")
+        self.steps_per_horizon = steps_per_horizon
         self.builder = builder if builder is not None else ConstraintBuilder()
         self.tau = float(tau)
         self.coef: np.ndarray | None = None
@@ -99,6 +104,19 @@ class RiskModel:
     def probability(self, env: Any, actions: np.ndarray) -> np.ndarray:
         """P for commands ``(k, 2)`` (or one ``(2,)``) at the env's current state."""
         return self.probability_from(self.features(env, actions))
+
+    def step_probability_from(self, pred: np.ndarray) -> np.ndarray:
+        """The per-step probability: the horizon's ``P`` spread evenly over its
+        ``steps_per_horizon`` control steps, ``1 - (1 - P)^(1 / K)``. This is the ``P`` of
+        the risk-shaped reward (Eq. 19): a transition is charged for the chance that it
+        ends in a collision or grounding, not for the whole horizon's chance again at each
+        of the horizon's steps (which would charge one predicted contact K times)."""
+        p = np.clip(self.probability_from(pred), 0.0, 1.0)
+        return 1.0 - np.power(1.0 - p, 1.0 / self.steps_per_horizon)
+
+    def step_probability(self, env: Any, actions: np.ndarray) -> np.ndarray:
+        """:meth:`step_probability_from` for commands at the env's current state."""
+        return self.step_probability_from(self.features(env, actions))
 
     def fit(self, pred: np.ndarray, labels: np.ndarray, *, l2: float = 1e-3, iterations: int = 50) -> RiskModel:
         """Fits the logistic coefficients to raw predictions and 0/1 labels (Newton's method).

@@ -8,7 +8,9 @@
   act through it. ``info["safety"]`` holds the record: raw and safe command, status,
   whether the raw command was already safe, the kinds of the active rows, the slack.
 - :class:`RiskShaping`: ``reward - risk_coef * P(collision or grounding | s, a)`` with the
-  risk model of :mod:`cdhssrl.safety.risk`, ``a`` the command the agent chose (the raw
+  risk model of :mod:`cdhssrl.safety.risk` (``P`` per step: the 2 s horizon's probability
+  spread over its 40 steps, :meth:`RiskModel.step_probability_from`), ``a`` the command
+  the agent chose (the raw
   command when SafetyProjection is inside, ``RiskShaping(SafetyProjection(env))``, so an
   agent cannot lean on the projection without paying for it; the executed command when
   it is outside, ``SafetyProjection(RiskShaping(env))``). ``info["risk"]`` and
@@ -134,7 +136,7 @@ class RiskShaping(gym.Wrapper):
             raise ValueError(f"action: expected a finite (2,) command (v, omega), got {cmd!r}")
         pred = self._model().features(self.env, np.clip(cmd, -1.0, 1.0))
         obs, reward, terminated, truncated, info = self.env.step(action)
-        p = float(self.model.probability_from(pred)[0])
+        p = float(self._model().step_probability_from(pred)[0])
         if isinstance(self.model, OnlineRiskClassifier):
             self.model.record(pred[0], bool(info.get("collision", False) or info.get("grounding", False)))
             if terminated or truncated:

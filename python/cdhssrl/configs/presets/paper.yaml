@@ -15,7 +15,7 @@ agent:
   learning_starts: 1000
   tau: 0.005
   risk_coef: 1.0
-  correction_coef: 0.1
+  correction_coef: 0.01
   termination_threshold: 0.5
   lambda_sw: 0.05
   hssp_batch: 128

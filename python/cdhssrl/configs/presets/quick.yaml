@@ -24,7 +24,7 @@ agent:
   init_alpha: 0.05
   tau: 0.005
   risk_coef: 1.0
-  correction_coef: 0.1
+  correction_coef: 0.01
   termination_threshold: 0.5
   max_option_steps: 40
   lambda_sw: 0.05

@@ -16,7 +16,7 @@ agent:
   learning_starts: 100
   tau: 0.005
   risk_coef: 1.0
-  correction_coef: 0.1
+  correction_coef: 0.01
   # 1.0: an option ends whenever it is not the most probable, so that option
   # transitions (and PPO updates) happen within a few hundred steps.
   termination_threshold: 1.0
