@@ -138,3 +138,17 @@ def test_resume_continues_from_last_checkpoint(tmp_path):
     assert train(cfg(200), progress=False).steps == 200
     res = train(cfg(300), resume=True, progress=False)
     assert res.resumed_from == 200 and res.steps == 300
+
+
+def test_train_freq_and_train_max_steps():
+    _, m = build("cdhssrl", env={"max_steps": 500}, train_freq=3, train_max_steps=40, stats_every=10)
+    for _ in range(100):
+        m.train_step()
+    # updates from step 64 (the smoke batch) on, at multiples of 3: 66, 69, ..., 99
+    assert m.sccc.learner.n_updates == len(range(66, 101, 3))
+    # the training env has the shorter time limit; evaluation keeps the benchmark's
+    assert m.env._params.max_steps == 40 and m.tracker.total == 2
+    with pytest.raises(ValueError, match="train_max_steps"):
+        build("cdhssrl", train_max_steps=0)
+    with pytest.raises(ValueError, match="train_freq"):
+        build("cdhssrl", train_freq=0)
