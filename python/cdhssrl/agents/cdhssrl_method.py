@@ -67,6 +67,9 @@ AGENT_DEFAULTS: dict[str, Any] = {
     # one SAC update every train_freq env steps (1: Algorithm 1's every step; the quick
     # preset uses 4 to fit its 10-minute budget on one core, docs/agents.md)
     "train_freq": 1,
+    # env steps one low-level command is held for (each step still projected on its own
+    # rows); 1: the paper's 20 Hz decisions. The quick preset uses 4 (5 Hz decisions).
+    "action_repeat": 1,
     # time limit of the training episodes (control steps; None: the benchmark's own, e.g.
     # 6000 on crossdomain). Shorter training episodes give more starts per budget;
     # evaluation always uses the benchmark's limit.
@@ -79,7 +82,8 @@ AGENT_DEFAULTS: dict[str, Any] = {
     # runtime
     "torch_threads": 1,
 }
-_INT_KEYS = ("num_envs", "batch_size", "buffer_size", "learning_starts", "stats_every", "train_freq", "hssp_batch",
+_INT_KEYS = ("num_envs", "batch_size", "buffer_size", "learning_starts", "stats_every", "train_freq", "action_repeat",
+             "hssp_batch",
              "hssp_epochs",
              "hssp_minibatch", "usage_window", "torch_threads")
 _NONNEG_FLOAT = ("risk_coef", "correction_coef", "lambda_sw", "hssp_ent_coef", "hssp_vf_coef")
@@ -204,6 +208,7 @@ class CDHSSRL(Method):
         self.learning_starts = int(hp["learning_starts"])
         self.stats_every = int(hp["stats_every"])
         self.train_freq = int(hp["train_freq"])
+        self.action_repeat = int(hp["action_repeat"])
         self._steps = 0
         self._episodes_started = 0
         self._obs: np.ndarray | None = None
@@ -238,6 +243,11 @@ class CDHSSRL(Method):
 
     # ------------------------------------------------------------------ training
     def train_step(self) -> dict[str, float]:
+        """One low-level decision: ``a_raw`` held for up to ``action_repeat`` env steps (each
+        projected on that step's rows), cut short by an option termination or the
+        episode's end; one SAC transition with the discounted low-level reward and
+        discount ``gamma^k``. SAC updates every ``train_freq`` env steps, PPO whenever
+        ``hssp_batch`` option transitions are stored."""
         if self._obs is None:
             self._reset_episode()
         obs = self._obs
@@ -247,46 +257,62 @@ class CDHSSRL(Method):
             a_raw = self.rng.uniform(-1.0, 1.0, 2)
         else:
             a_raw = self.sccc.act(obs, o if o >= 0 else 0)
-        a_safe = self.safety.project(env, a_raw)
-        risk = self.safety.risk(env, a_raw) if self.risk_coef > 0 else 0.0
-        cmd = a_safe.astype(np.float32)
-        next_obs, r, term, trunc, info = env.step({"mode": o, "command": cmd} if self.hierarchical else cmd)
-        corr = float(np.sum((a_raw - a_safe) ** 2))
-        r_low = float(r) - self.risk_coef * risk - self.correction_coef * corr
-        self._steps += 1
-        done = term or trunc
-        ready = False
-        next_o = o
-        if self.hssp is not None:
-            assert self._cur is not None
-            self._cur.add(r)
-            probs = self.hssp.probs(next_obs)
-            reason = self.options.step(env, probs, o)
-            if done:
-                ready = self.hssp.finish(self._cur, next_obs, term, trunc)
-                if reason is not None:  # the option for the truncated-bootstrap target Q(s', o', .)
-                    next_o = int(np.argmax(probs))
-            elif reason is not None:
-                ready = self.hssp.finish(self._cur, next_obs, False, False)
-                next_o = self._new_option(next_obs, probs, self._cur.obs)
-            self._switch_w.append(int(next_o != o))
-        else:
-            self._switch_w.append(int(bool(info["switched"])))
-        self.sccc.store(obs, a_safe, a_raw, r_low, next_obs, term, max(o, 0), max(next_o, 0))
-        self._risk_w.append(risk)
-        self._corr_w.append(corr)
-        self._proj_w.append(int(corr > 1e-12))
-        if (self._steps >= self.learning_starts and len(self.sccc.buffer) >= self.sccc.batch_size
-                and self._steps % self.train_freq == 0):
+        r_sum, disc = 0.0, 1.0
+        a_first: np.ndarray | None = None
+        next_obs, term, done, next_o = obs, False, False, o
+        due = 0
+        for _ in range(self.action_repeat):
+            a_safe = self.safety.project(env, a_raw)
+            if a_first is None:
+                a_first = a_safe
+            risk = self.safety.risk(env, a_raw) if self.risk_coef > 0 else 0.0
+            cmd = a_safe.astype(np.float32)
+            next_obs, r, term, trunc, info = env.step({"mode": o, "command": cmd} if self.hierarchical else cmd)
+            corr = float(np.sum((a_raw - a_safe) ** 2))
+            r_sum += disc * (float(r) - self.risk_coef * risk - self.correction_coef * corr)
+            disc *= self.gamma
+            self._steps += 1
+            done = term or trunc
+            ready = False
+            ended = False
+            if self.hssp is not None:
+                assert self._cur is not None
+                self._cur.add(r)
+                probs = self.hssp.probs(next_obs)
+                reason = self.options.step(env, probs, o)
+                if done:
+                    ready = self.hssp.finish(self._cur, next_obs, term, trunc)
+                    if reason is not None:  # the option for the truncated-bootstrap target Q(s', o', .)
+                        next_o = int(np.argmax(probs))
+                elif reason is not None:
+                    ready = self.hssp.finish(self._cur, next_obs, False, False)
+                    next_o = self._new_option(next_obs, probs, self._cur.obs)
+                    ended = True
+                self._switch_w.append(int(next_o != o))
+            else:
+                self._switch_w.append(int(bool(info["switched"])))
+            self._risk_w.append(risk)
+            self._corr_w.append(corr)
+            self._proj_w.append(int(corr > 1e-12))
+            if self._steps >= self.learning_starts and self._steps % self.train_freq == 0:
+                due += 1  # SAC updates due this decision, run once its transition is stored
+            if ready:
+                assert self.hssp is not None
+                out = self.hssp.update()
+                self._hssp_stats = {k: out.get(f"hssp_{k}", math.nan) for k in _HSSP_KEYS}
+                self.hssp.check_collapse(self._steps)
+            if done or ended:
+                break
+        assert a_first is not None
+        self.sccc.store(obs, a_first, a_raw, r_sum, next_obs, term, max(o, 0), max(next_o, 0),
+                        discount=disc if self.action_repeat > 1 else None)
+        for _ in range(due):
+            if len(self.sccc.buffer) < self.sccc.batch_size:
+                break
             want = (self.sccc.learner.n_updates + 1) % self.stats_every == 0
             s = self.sccc.update(stats=want)
             if want:
                 self._sac_stats = {k: float(s[k]) for k in _SAC_KEYS}
-        if ready:
-            assert self.hssp is not None
-            out = self.hssp.update()
-            self._hssp_stats = {k: out.get(f"hssp_{k}", math.nan) for k in _HSSP_KEYS}
-            self.hssp.check_collapse(self._steps)
         if done:
             self.tracker.add_info(info)
             self._obs = None
@@ -352,7 +378,7 @@ class CDHSSRL(Method):
     def controller(self) -> Controller:
         return CDHSSRLController(self.sccc, self.hssp, projection=self.flags["projection"],
                                  threshold=self.hp["termination_threshold"], lambda_safe=self.hp["lambda_safe"],
-                                 max_option_steps=self.hp["max_option_steps"])
+                                 max_option_steps=self.hp["max_option_steps"], action_repeat=self.action_repeat)
 
     def close(self) -> None:
         self.env.close()
@@ -373,13 +399,16 @@ class CDHSSRLController(Controller):
     mean action of ``pi_L``, projected through the same safety layer (unless A3)."""
 
     def __init__(self, sccc: SCCC, hssp: HSSP | None, *, projection: bool = True, threshold: float = 0.5,
-                 lambda_safe: float = 1.0, max_option_steps: int | None = None) -> None:
+                 lambda_safe: float = 1.0, max_option_steps: int | None = None, action_repeat: int = 1) -> None:
         super().__init__()
         self.sccc, self.hssp = sccc, hssp
         self.safety = SafetyLayer(project=projection, lambda_safe=lambda_safe)
         self.options = OptionTracker(threshold, max_option_steps)
         self.option = -1
         self._fresh = True
+        self.action_repeat = int(action_repeat)
+        self._held: np.ndarray | None = None
+        self._left = 0
 
     def reset(self, env: Any) -> None:
         super().reset(env)
@@ -389,18 +418,27 @@ class CDHSSRLController(Controller):
         if self.hssp is not None:
             self.options.reset(self.env)
         self._fresh = True
+        self._held, self._left = None, 0
 
     def act(self, obs: np.ndarray) -> Any:
         if self.env is None:
             raise RuntimeError("controller: call reset(env) before act(obs)")
+        new_option = False
         if self.hssp is not None:
             probs = self.hssp.probs(obs)
             if self._fresh:
                 self.option = int(np.argmax(probs))
+                new_option = True
             elif self.options.step(self.env, probs, self.option) is not None:
                 self.option = int(np.argmax(probs))
+                new_option = True
         self._fresh = False
-        a = self.sccc.act(obs, max(self.option, 0), deterministic=True)
+        # the command is held for action_repeat steps (as in training), re-decided at a new option
+        if self._held is None or self._left <= 0 or new_option:
+            self._held = self.sccc.act(obs, max(self.option, 0), deterministic=True)
+            self._left = self.action_repeat
+        self._left -= 1
+        a = self._held
         cmd = self.safety.project(self.env, a).astype(np.float32)
         return {"mode": self.option, "command": cmd} if self.hssp is not None else cmd
 

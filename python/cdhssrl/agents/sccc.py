@@ -94,11 +94,13 @@ class SCCC:
         return self.learner.act(obs, deterministic, cond=cond).astype(np.float64)
 
     def store(self, obs: np.ndarray, a_safe: np.ndarray, a_raw: np.ndarray, r_low: float, next_obs: np.ndarray,
-              terminated: bool, option: int, next_option: int) -> None:
+              terminated: bool, option: int, next_option: int, discount: float | None = None) -> None:
+        """One decision's transition; ``discount`` is ``gamma**k`` for a command held k steps."""
         ex = {"a_raw": a_raw}
         if self.conditioned:
             ex |= {"cond": self._eye[option], "next_cond": self._eye[next_option]}
-        self.buffer.add(obs, a_safe, r_low, next_obs, terminated, extras=ex)
+        self.buffer.add(obs, a_safe, r_low, next_obs, terminated, extras=ex,
+                        discount=None if discount is None else np.float32(discount))
 
     def update(self, stats: bool = False) -> dict[str, torch.Tensor]:
         b = self.buffer.sample(self.batch_size)

@@ -121,10 +121,12 @@ class ReplayBuffer:
         return a
 
     def add(self, obs, action, reward, next_obs, terminated, *, truncated=None,
-            extras: Mapping[str, np.ndarray] | None = None) -> None:
+            extras: Mapping[str, np.ndarray] | None = None, discount=None) -> None:
         """Adds one transition (``obs (*obs_shape)``, ...) or a batch (``obs (N, *obs_shape)``,
         ``reward (N,)``, ``terminated (N,)``). ``truncated`` (n-step only) ends the folding
-        window without terminating. Non-finite rewards raise ``ValueError``."""
+        window without terminating. ``discount`` (1-step only): the transition's own
+        bootstrap discount instead of ``gamma`` (e.g. ``gamma**k`` for an action held k
+        steps). Non-finite rewards raise ``ValueError``."""
         single = np.shape(obs) == self.obs_shape
         o = self._as_batch("obs", obs, self.obs_shape, single)
         no = self._as_batch("next_obs", next_obs, self.obs_shape, single)
@@ -144,6 +146,14 @@ class ReplayBuffer:
             ex[k] = self._as_batch(f"extras[{k!r}]", given[k], shp, single)
             if ex[k].shape[0] != n:
                 raise ValueError(f"extras[{k!r}]: batch size differs from obs ({n})")
+        if discount is not None:
+            if self.n_step != 1:
+                raise ValueError("discount: only for 1-step buffers (n_step folds its own discounts)")
+            disc = np.asarray(discount, dtype=np.float32).reshape(-1)
+            if disc.shape[0] != n or not np.all((disc > 0) & (disc <= 1)):
+                raise ValueError(f"discount: expected {n} values in (0, 1]")
+            self._write(o, a, r, no, d, disc, ex)
+            return
         if self.n_step == 1:
             self._write(o, a, r, no, d, np.full(n, self.gamma, np.float32), ex)
             return

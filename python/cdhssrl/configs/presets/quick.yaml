@@ -20,6 +20,7 @@ agent:
   buffer_size: 100000
   learning_starts: 1000
   train_freq: 4
+  action_repeat: 4
   train_max_steps: 1500
   init_alpha: 0.05
   tau: 0.005
