@@ -122,6 +122,11 @@ SafetyConstraints::SafetyConstraints(std::shared_ptr<const TerrainModel> model, 
       hazard_(iy, ix) = code;
     }
   }
+  best_traction_mode_ = 0;
+  for (int k = 1; k < 3; ++k)
+    if (robot_.modes[static_cast<size_t>(k)].traction_efficiency >
+        robot_.modes[static_cast<size_t>(best_traction_mode_)].traction_efficiency)
+      best_traction_mode_ = k;
   // Steady swimming speed at full command per mode: 2 T(V, u) = X_u u + X_uu u^2.
   for (int k = 0; k < 3; ++k) {
     const ModeConfig& mc = robot_.modes[static_cast<size_t>(k)];
@@ -280,8 +285,11 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   const double circ = std::hypot(hl, hw);
   const double reach = P.sense_range + circ + h * 1.41422;
   const int S = P.sectors;
-  const int hz_mode = mode_for_hazards(st.mode);
-  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << hz_mode);
+  // Grounding rows keep the robot out of shallows it cannot climb in ANY mode (the best-
+  // traction one); shallows only the current mode cannot climb are left to the mode
+  // switch and the risk model (predict() uses the current mode), or a robot swimming to
+  // a beach it can climb only in land mode could never reach the shore to switch.
+  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << best_traction_mode_);
   // best[kind][sector]
   std::array<std::vector<Hit>, 3> best;
   for (auto& v : best) v.assign(static_cast<size_t>(S), Hit{kInf, 0, 0, 0, 0});

@@ -144,7 +144,8 @@ struct ContactPrediction {
 /// bear the robot on the ground (depth < float depth) with a slope at or above the
 /// material's climbable slope atan(mu - f_r) (the cost map's lethal slope); "grounding"
 /// cells are shallows (0 < depth < float depth) the robot cannot climb in a given mode,
-/// slope >= atan(mu eta_traction - f_r) (or mu eta_traction <= f_r). Obstacles come from
+/// slope >= atan(mu eta_traction - f_r) (or mu eta_traction <= f_r). Grounding rows use
+/// the best-traction mode's cells (no mode climbs them); predict() the current mode's. Obstacles come from
 /// the terrain's obstacle mask, vessels from the simulator. Thread safety: build() and
 /// predict() are const and may run concurrently.
 class SafetyConstraints {
@@ -186,6 +187,7 @@ class SafetyConstraints {
   GridU8 hazard_;
   std::array<double, 3> swim_speed_{};
   std::array<double, 3> swim_turn_{};
+  int best_traction_mode_ = 2;
 };
 
 }  // namespace cdhssrl
