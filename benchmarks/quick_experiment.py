@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import time
@@ -75,7 +74,6 @@ def main(argv: list[str] | None = None) -> int:
     todo = [(m, s) for s in args.seeds for m in args.methods]
     if not args.no_reference:
         todo.append(("reference", args.seeds[0]))
-    env = dict(os.environ)
     results: list[dict[str, Any]] = []
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futs = [pool.submit(run_one, m, s, out, args.episodes, args.steps) for m, s in todo]
@@ -88,13 +86,12 @@ def main(argv: list[str] | None = None) -> int:
             results.append(r)
             print(f"{r['method']} seed {r['seed']}: SR {r['metrics'].get('SR')} CR {r['metrics'].get('CR')} "
                   f"CTS {r['metrics'].get('CTS')} (train {r['train_s']:.0f} s, total {r['total_s']:.0f} s)", flush=True)
-    del env
     from cdhssrl.metrics import aggregate, format_cell
 
     (out / "results.json").write_text(json.dumps(results, indent=2))
     print()
-    print("| method | seeds | " + " | ".join(METRICS) + " | train min/run |")
-    print("|---|---|" + "---|" * len(METRICS) + "---|")
+    print("| method | seeds | " + " | ".join(METRICS) + " | train min/run | env steps/s |")
+    print("|---|---|" + "---|" * len(METRICS) + "---|---|")
     for m in [*args.methods, "reference"]:
         rs = [r for r in results if r["method"] == m]
         if not rs:
@@ -103,7 +100,11 @@ def main(argv: list[str] | None = None) -> int:
                          for r in rs])
         cells = [format_cell(agg[k]) for k in METRICS]
         tmin = sum(r["train_s"] for r in rs) / len(rs) / 60.0
-        print(f"| {m} | {len(rs)} | " + " | ".join(cells) + f" | {tmin:.1f} |")
+        # training throughput: environment steps over the train command's wall time (updates,
+        # validation and checkpoints included)
+        sps = [r["steps"] / r["train_s"] for r in rs if r.get("steps") and r["train_s"] > 0]
+        sps_cell = f"{sorted(sps)[len(sps) // 2]:.0f} (median)" if sps else "-"
+        print(f"| {m} | {len(rs)} | " + " | ".join(cells) + f" | {tmin:.1f} | {sps_cell} |")
     return 0
 
 
