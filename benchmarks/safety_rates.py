@@ -3,7 +3,7 @@
 Runs a policy (``reference``, ``random`` or ``adversarial``) on benchmark episodes, with
 the command projected (``--projection on``), raw (``off``) or both, and reports the
 episode rates of collision, grounding and safety violation, success, the projection's
-statuses and its latency (row building and projection, per step).
+statuses and its latency per step: rows and projection together, and the rows alone.
 
 Examples:
     # forward invariance: 1000 planar episodes among static obstacles, adversarial policy
@@ -60,6 +60,11 @@ def run(benchmark: str, policy: str, episodes: int, projection: bool, dynamics: 
     statuses: dict[str, int] = {}
     kinds: dict[str, int] = {}
     t_step: list[float] = []
+    t_rows: list[float] = []
+    if projection:
+        rows_A = np.zeros((env.builder.max_rows, 2))
+        rows_b = np.zeros(env.builder.max_rows)
+        rows_k = np.zeros(env.builder.max_rows, dtype=np.uint8)
     failures: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     for j, ep in enumerate(ids):
@@ -69,6 +74,10 @@ def run(benchmark: str, policy: str, episodes: int, projection: bool, dynamics: 
         while True:
             a = ctrl.act(obs)
             if projection:
+                # the rows alone, timed on their own (built again inside project below)
+                tr = time.perf_counter()
+                env.builder.rows_into(base, rows_A, rows_b, rows_k)
+                t_rows.append(time.perf_counter() - tr)
                 # the wrapper's two halves, timed apart: rows + projection, then the env step
                 ts = time.perf_counter()
                 a_safe, rec = env.project(np.asarray(a, dtype=np.float64))
@@ -102,6 +111,9 @@ def run(benchmark: str, policy: str, episodes: int, projection: bool, dynamics: 
         ts_us = np.asarray(t_step) * 1e6
         out["safety_us_median"] = float(np.median(ts_us))  # rows + projection, every step
         out["safety_us_p90"] = float(np.percentile(ts_us, 90))
+        tr_us = np.asarray(t_rows) * 1e6
+        out["rows_us_median"] = float(np.median(tr_us))  # constraint rows alone
+        out["rows_us_p90"] = float(np.percentile(tr_us, 90))
     return out
 
 
@@ -122,8 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     benches = BENCHMARKS if args.benchmark == "all" else (args.benchmark,)
     projs = {"on": (True,), "off": (False,), "both": (False, True)}[args.projection]
     print("| benchmark | policy | projection | episodes | collision | grounding | violation | success | "
-          "statuses | safety us/step |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "statuses | safety us/step | rows us/step |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for b in benches:
         for p in projs:
             r = run(b, args.policy, args.episodes, p, args.dynamics, split, args.max_steps, args.seed,
@@ -131,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
             st = ", ".join(f"{k} {v}" for k, v in sorted(r["statuses"].items())) or "-"
             print(f"| {b} | {args.policy} | {'on' if p else 'off'} | {r['episodes']} | {r['collision_rate']:.3f} | "
                   f"{r['grounding_rate']:.3f} | {r['violation_rate']:.3f} | {r['success_rate']:.3f} | {st} | "
-                  f"{r.get('safety_us_median', float('nan')):.0f} |", flush=True)
+                  f"{r.get('safety_us_median', float('nan')):.0f} | {r.get('rows_us_median', float('nan')):.1f} |",
+                  flush=True)
             if args.out:
                 with open(args.out, "a") as fh:
                     fh.write(json.dumps(r) + "\n")
