@@ -11,6 +11,8 @@ Examples:
         --dynamics planar --max-steps 400 --projection both
     # the reference controller on the test split of every benchmark, ode
     python benchmarks/safety_rates.py --benchmark all --policy reference --episodes 100 --split test
+    # the same with a SafetyParams field changed (repeatable)
+    python benchmarks/safety_rates.py --benchmark dynamic_water --policy reference --param give_way=false
 
 ``--split train`` (default for random/adversarial) draws ids in order from the train
 split; ``test`` is the evaluation split.
@@ -30,7 +32,7 @@ import numpy as np
 from cdhssrl.controllers import ReferenceController
 from cdhssrl.envs.navigation import NavigationEnv
 from cdhssrl.evaluation import episode_ids
-from cdhssrl.safety import AdversarialPolicy, RandomPolicy, SafetyProjection
+from cdhssrl.safety import AdversarialPolicy, ConstraintBuilder, RandomPolicy, SafetyProjection
 
 BENCHMARKS = ("crossdomain", "water", "dynamic_water", "land")
 
@@ -45,15 +47,35 @@ def make_policy(name: str, seed: int) -> Any:
     raise ValueError(f"--policy: unknown {name!r}")
 
 
+def parse_params(items: list[str]) -> dict[str, Any]:
+    """``--param KEY=VALUE`` overrides of :class:`SafetyParams` (numbers, true/false)."""
+    out: dict[str, Any] = {}
+    for it in items:
+        key, sep, val = it.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--param: expected KEY=VALUE, got {it!r}")
+        low = val.strip().lower()
+        if low in ("true", "false"):
+            out[key] = low == "true"
+        else:
+            try:
+                out[key] = int(val) if val.strip().lstrip("+-").isdigit() else float(val)
+            except ValueError:
+                raise ValueError(f"--param {key}: expected a number or true/false, got {val!r}") from None
+    return out
+
+
 def run(benchmark: str, policy: str, episodes: int, projection: bool, dynamics: str, split: str,
-        max_steps: int | None, seed: int, lambda_safe: float) -> dict[str, Any]:
+        max_steps: int | None, seed: int, lambda_safe: float,
+        params: dict[str, Any] | None = None) -> dict[str, Any]:
     kw: dict[str, Any] = {}
     if max_steps is not None:
         kw["max_steps"] = max_steps
     ids = episode_ids(benchmark, split)
     ids = np.resize(ids, episodes) if episodes > len(ids) else ids[:episodes]
     base = NavigationEnv(benchmark, dynamics=dynamics, split=split if split != "all" else "test", **kw)
-    env: Any = SafetyProjection(base, lambda_safe=lambda_safe) if projection else base
+    env: Any = SafetyProjection(base, ConstraintBuilder(**(params or {})), lambda_safe=lambda_safe) \
+        if projection else base
     ctrl = make_policy(policy, seed)
     n_coll = n_ground = n_viol = n_succ = 0
     steps = 0
@@ -103,7 +125,8 @@ def run(benchmark: str, policy: str, episodes: int, projection: bool, dynamics: 
     wall = time.perf_counter() - t0
     env.close()
     n = len(ids)
-    out = {"benchmark": benchmark, "policy": policy, "projection": projection, "dynamics": dynamics, "split": split,
+    out = {"benchmark": benchmark, "policy": policy, "projection": projection, "params": params or {},
+           "dynamics": dynamics, "split": split,
            "episodes": n, "steps": steps, "collision_rate": n_coll / n, "grounding_rate": n_ground / n,
            "violation_rate": n_viol / n, "success_rate": n_succ / n, "collisions": n_coll, "groundings": n_ground,
            "statuses": statuses, "active_kinds": kinds, "wall_s": wall, "failures": failures[:20]}
@@ -128,8 +151,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--lambda-safe", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a SafetyParams field of the projection (repeatable), e.g. give_way=false")
     ap.add_argument("--out", default=None, help="append results as JSON lines to this file")
     args = ap.parse_args(argv)
+    try:
+        params = parse_params(args.param)
+        ConstraintBuilder(**params)  # unknown fields and bad values fail here, before any episode
+    except (ValueError, TypeError) as e:
+        ap.error(str(e))
     split = args.split or ("test" if args.policy == "reference" else "train")
     benches = BENCHMARKS if args.benchmark == "all" else (args.benchmark,)
     projs = {"on": (True,), "off": (False,), "both": (False, True)}[args.projection]
@@ -139,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     for b in benches:
         for p in projs:
             r = run(b, args.policy, args.episodes, p, args.dynamics, split, args.max_steps, args.seed,
-                    args.lambda_safe)
+                    args.lambda_safe, params)
             st = ", ".join(f"{k} {v}" for k, v in sorted(r["statuses"].items())) or "-"
             print(f"| {b} | {args.policy} | {'on' if p else 'off'} | {r['episodes']} | {r['collision_rate']:.3f} | "
                   f"{r['grounding_rate']:.3f} | {r['violation_rate']:.3f} | {r['success_rate']:.3f} | {st} | "
