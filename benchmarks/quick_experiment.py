@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import time
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         # training throughput: environment steps over the train command's wall time (updates,
         # validation and checkpoints included)
         sps = [r["steps"] / r["train_s"] for r in rs if r.get("steps") and r["train_s"] > 0]
-        sps_cell = f"{sorted(sps)[len(sps) // 2]:.0f} (median)" if sps else "-"
+        sps_cell = f"{statistics.median(sps):.0f} (median)" if sps else "-"
         print(f"| {m} | {len(rs)} | " + " | ".join(cells) + f" | {tmin:.1f} | {sps_cell} |")
     return 0
 

@@ -1,10 +1,11 @@
-# quick: 100k environment steps, under 10 minutes per run on one core (docs/agents.md,
-# "Budgets"): the paper's networks and learning rates, with budget concessions, each a
-# documented knob: one SAC update every 4 env steps (train_freq), a low-level decision
-# held for 4 env steps (action_repeat), options that end after at most 2 s
-# (max_option_steps 40) so pi_H sees enough decisions for PPO, 75 s training episodes
-# (train_max_steps), and a smaller starting entropy coefficient (the env's per-step
-# rewards are ~0.01-0.05, so SB3's alpha 1.0 would drown them for the whole run).
+# quick: 100k environment steps, aimed at under 10 minutes per run on one core
+# (docs/agents.md, "Budgets"; measured in docs/benchmarks.md): the paper's networks and
+# learning rates, with budget concessions, each a documented knob: one SAC update every
+# 4 env steps (train_freq), a low-level decision held for 4 env steps (action_repeat),
+# options that end after at most 2 s (max_option_steps 40) so pi_H sees enough decisions
+# for PPO, 75 s training episodes (train_max_steps), and a smaller starting entropy
+# coefficient (the env's per-step rewards are ~0.01-0.05, so SB3's alpha 1.0 would drown
+# them for the whole run).
 total_steps: 100000
 eval_every: 25000
 eval_episodes: 6
