@@ -9,7 +9,7 @@ namespace cdhssrl::bind {
 namespace {
 
 // Columns of BatchEnvCore.step's result array (BATCH_FIELDS names them, in order).
-constexpr int kBatchFields = 17;
+constexpr int kBatchFields = 20;
 
 float* obs_ptr(py::array_t<float, py::array::c_style>& obs, int size, const char* name) {
   if (obs.ndim() != 1 || obs.shape(0) != size)
@@ -77,7 +77,16 @@ void register_env_core(py::module_& m) {
   CDHSSRL_FIELD(noise_std, "Gaussian noise std on sensed features");
   CDHSSRL_FIELD(auto_mode, "rule-based mode switch");
   CDHSSRL_FIELD(max_steps, "time limit (steps)");
-  CDHSSRL_FIELD(progress_coef, "reward per metre of plan progress");
+  CDHSSRL_FIELD(progress_coef, "reward per nominal second (progress_nominal) or per metre of plan progress");
+  CDHSSRL_FIELD(progress_nominal, "progress reward in nominal travel time along the plan (else metres)");
+  CDHSSRL_FIELD(nominal_speed_water, "nominal speed in water (m/s)");
+  CDHSSRL_FIELD(nominal_speed_transition, "nominal speed in the transition zone (m/s)");
+  CDHSSRL_FIELD(nominal_speed_land, "nominal speed on land (m/s)");
+  CDHSSRL_FIELD(carrot_near, "first carrot point ahead on the plan (m)");
+  CDHSSRL_FIELD(carrot_mid, "second carrot point ahead on the plan (m)");
+  CDHSSRL_FIELD(carrot_far, "third carrot point ahead on the plan (m)");
+  CDHSSRL_FIELD(cross_track_scale, "cross-track error scale (m)");
+  CDHSSRL_FIELD(domain_change_scale, "distance-to-domain-change scale (m)");
   CDHSSRL_FIELD(time_penalty, "reward penalty per step");
   CDHSSRL_FIELD(energy_coef, "reward penalty times |a|^2");
   CDHSSRL_FIELD(goal_bonus, "reward on reaching the goal");
@@ -94,6 +103,7 @@ void register_env_core(py::module_& m) {
   CDHSSRL_RO(goal); CDHSSRL_RO(collision); CDHSSRL_RO(grounding); CDHSSRL_RO(rollover);
   CDHSSRL_RO(forbidden); CDHSSRL_RO(violation); CDHSSRL_RO(switched); CDHSSRL_RO(out_of_bounds);
   CDHSSRL_RO(mode); CDHSSRL_RO(target_mode); CDHSSRL_RO(domain); CDHSSRL_RO(energy); CDHSSRL_RO(energy_j);
+  CDHSSRL_RO(progress_time);
   CDHSSRL_RO(distance); CDHSSRL_RO(progress); CDHSSRL_RO(goal_distance); CDHSSRL_RO(action_v);
   CDHSSRL_RO(action_omega);
 #undef CDHSSRL_RO
@@ -141,6 +151,9 @@ void register_env_core(py::module_& m) {
       .def_property_readonly("guide_remaining", [](const EnvCore& e) { return e.guide().remaining(); })
       .def_property_readonly("cross_track", [](const EnvCore& e) { return e.guide().cross_track(); })
       .def_property_readonly("next_waypoint", [](const EnvCore& e) { return e.guide().next_waypoint(); })
+      .def_property_readonly("plan_version", &EnvCore::plan_version, "set_plan calls so far (replans count)")
+      .def_property_readonly("time_to_go", [](const EnvCore& e) { return e.guide().time_to_go(e.guide().s()); },
+                             "the plan's nominal time to go from the robot's projection (s)")
       .def("state", [](const EnvCore& e) { return e.sim().state(); })
       .def("vessel_states", [](const EnvCore& e) { return vessel_array(e.sim().vessel_states()); })
       .def("log", [](const EnvCore& e) {
@@ -215,16 +228,19 @@ void register_env_core(py::module_& m) {
                row[4] = r.violation; row[5] = r.collision; row[6] = r.grounding; row[7] = r.rollover;
                row[8] = r.switched; row[9] = r.mode; row[10] = r.domain; row[11] = r.energy;
                row[12] = r.distance; row[13] = r.progress; row[14] = r.goal_distance; row[15] = r.energy_j;
-               row[16] = r.forbidden;
+               row[16] = r.forbidden; row[17] = r.progress_time;
+               const EnvCore& e = b.at(i);
+               row[18] = e.guide().next_waypoint(); row[19] = e.plan_version();
              }
            }, py::arg("actions"), py::arg("modes"), py::arg("obs"), py::arg("out"),
-           "step all: writes observations (n, obs_size) and per-env results (n, 17): reward, terminated, "
+           "step all: writes observations (n, obs_size) and per-env results (n, 20): reward, terminated, "
            "truncated, termination, violation, collision, grounding, rollover, switched, mode, domain, energy, "
-           "distance, progress, goal_distance, energy_j, forbidden (the EnvStep fields of the same names)");
+           "distance, progress, goal_distance, energy_j, forbidden, progress_time (the EnvStep fields of the same names), "
+           "next_waypoint, plan_version (the environment's guidance after the step)");
   m.attr("BATCH_FIELDS") = py::make_tuple("reward", "terminated", "truncated", "termination", "violation",
                                           "collision", "grounding", "rollover", "switched", "mode", "domain",
                                           "energy", "distance", "progress", "goal_distance", "energy_j",
-                                          "forbidden");
+                                          "forbidden", "progress_time", "next_waypoint", "plan_version");
 }
 
 }  // namespace cdhssrl::bind

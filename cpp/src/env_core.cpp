@@ -26,6 +26,14 @@ void EnvParams::validate() const {
   pos("lookahead_far", lookahead_far);
   pos("depth_scale", depth_scale);
   pos("current_scale", current_scale);
+  pos("carrot_near", carrot_near);
+  pos("carrot_mid", carrot_mid);
+  pos("carrot_far", carrot_far);
+  pos("cross_track_scale", cross_track_scale);
+  pos("domain_change_scale", domain_change_scale);
+  pos("nominal_speed_water", nominal_speed_water);
+  pos("nominal_speed_transition", nominal_speed_transition);
+  pos("nominal_speed_land", nominal_speed_land);
   nonneg("noise_std", noise_std);
   if (max_steps < 1) bad_argument("max_steps", "must be at least 1");
   nonneg("progress_coef", progress_coef);
@@ -49,6 +57,9 @@ std::vector<std::pair<std::string, int>> EnvCore::obs_layout(const EnvParams& p)
       {"terrain", 6},                  // depth, slope here; at lookahead_near; at lookahead_far
       {"mode", 4},                     // one-hot current mode, reconfiguration remaining / reconfig_time
       {"current", 2},                  // water current in the body frame / current_scale
+      {"carrots", 6},                  // plan points carrot_near/mid/far ahead, body frame, p / max(|p|, L)
+      {"path", 3},                     // signed cross-track / cross_track_scale, cos and sin of heading error
+      {"domain_change", 4},            // distance to the next domain change / scale, its domain one-hot
   };
 }
 
@@ -84,6 +95,24 @@ EnvCore::EnvCore(std::shared_ptr<const TerrainModel> model, const GridU8& domain
 
 void EnvCore::set_plan(const std::vector<double>& xy, const std::vector<GuideWaypoint>& waypoints) {
   guide_.set_path(xy, waypoints);
+  // Nominal time per segment, at the nominal speed of the domain under its midpoint.
+  const size_t n = xy.size() / 2;
+  std::vector<double> seg(n > 0 ? n - 1 : 0);
+  for (size_t i = 0; i + 1 < n; ++i) {
+    const double len = std::hypot(xy[2 * i + 2] - xy[2 * i], xy[2 * i + 3] - xy[2 * i + 1]);
+    const double mx = 0.5 * (xy[2 * i] + xy[2 * i + 2]), my = 0.5 * (xy[2 * i + 1] + xy[2 * i + 3]);
+    seg[i] = len / nominal_speed(domain_at(mx, my));
+  }
+  guide_.set_segment_times(seg);
+  ++plan_version_;
+}
+
+double EnvCore::nominal_speed(int domain) const {
+  switch (domain) {
+    case 0: return params_.nominal_speed_water;
+    case 1: return params_.nominal_speed_transition;
+    default: return params_.nominal_speed_land;
+  }
 }
 
 void EnvCore::update_cells(const std::vector<int>& cells, const std::vector<std::uint8_t>& domain,
@@ -164,10 +193,15 @@ EnvStep EnvCore::step(double a_v, double a_omega, int mode_request, float* obs) 
     out.forbidden = forbidden_(c.iy, c.ix) != 0;
   }
   out.violation = out.forbidden || out.collision || out.grounding;
-  out.progress = guide_.has_path() ? guide_.update(s.body.x, s.body.y) : 0.0;
+  if (guide_.has_path()) {
+    const double t0 = guide_.time_to_go(guide_.s());
+    out.progress = guide_.update(s.body.x, s.body.y);
+    out.progress_time = t0 - guide_.time_to_go(guide_.s());
+  }
   out.goal_distance = info.goal_distance;
   const auto& p = params_;
-  double r = p.progress_coef * out.progress - p.time_penalty - p.energy_coef * out.energy;
+  double r = p.progress_coef * (p.progress_nominal ? out.progress_time : out.progress) - p.time_penalty -
+             p.energy_coef * out.energy;
   if (out.forbidden) r -= p.violation_penalty;
   // Events in order of precedence: a collision on the step that reaches the goal is a collision.
   if (out.collision) {
@@ -276,6 +310,27 @@ void EnvCore::write_obs(float* obs) {
   // Current in the body frame.
   obs[k++] = static_cast<float>(clip1((c * s.current_x + sn * s.current_y) / p.current_scale + noise()));
   obs[k++] = static_cast<float>(clip1((-sn * s.current_x + c * s.current_y) / p.current_scale + noise()));
+  // Carrot points along the plan (or the goal without a plan), scaled by range: p / max(|p|, L)
+  // keeps the direction exactly and the distance up to L.
+  const double Ls[3] = {p.carrot_near, p.carrot_mid, p.carrot_far};
+  for (int j = 0; j < 3; ++j) {
+    double qx = goal[0], qy = goal[1];
+    if (guide_.has_path()) guide_.point_at(guide_.s() + Ls[j], qx, qy);
+    const double dx = qx - b.x, dy = qy - b.y;
+    const double fx = c * dx + sn * dy, fy = -sn * dx + c * dy;
+    const double scale = std::max(std::hypot(fx, fy), Ls[j]);
+    obs[k++] = static_cast<float>(clip1(fx / scale + noise()));
+    obs[k++] = static_cast<float>(clip1(fy / scale + noise()));
+  }
+  // Path errors: signed cross-track, heading error (path heading minus yaw).
+  const double herr = guide_.has_path() ? guide_.heading_at(guide_.s()) - b.yaw : bearing;
+  obs[k++] = static_cast<float>(clip1(guide_.signed_cross_track() / p.cross_track_scale + noise()));
+  obs[k++] = static_cast<float>(clip1(std::cos(herr) + noise()));
+  obs[k++] = static_cast<float>(clip1(std::sin(herr) + noise()));
+  // Next domain change along the plan.
+  const auto change = guide_.has_path() ? guide_.next_domain_change(dom) : std::pair<double, int>{gd, -1};
+  obs[k++] = static_cast<float>(clip01(change.first / p.domain_change_scale + noise()));
+  for (int q = 0; q < 3; ++q) obs[k++] = change.second == q ? 1.0f : 0.0f;
 }
 
 BatchEnvCore::BatchEnvCore(int threads) : pool_(threads) {}

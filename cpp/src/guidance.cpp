@@ -48,8 +48,74 @@ void PathGuide::set_path(const std::vector<double>& xy, const std::vector<GuideW
   }
   s_ = 0.0;
   cross_ = 0.0;
+  signed_cross_ = 0.0;
+  ttg_.clear();
   seg_ = 0;
   next_wp_ = 0;
+}
+
+void PathGuide::set_segment_times(const std::vector<double>& seg_time) {
+  const size_t n = cum_.size();
+  if (n == 0) bad_argument("seg_time", "set a path first");
+  if (seg_time.size() + 1 != n) bad_argument("seg_time", "needs one entry per path segment");
+  for (double t : seg_time)
+    if (!(t >= 0.0) || !std::isfinite(t)) bad_argument("seg_time", "entries must be finite and >= 0");
+  ttg_.assign(n, 0.0);
+  for (size_t i = n - 1; i-- > 0;) ttg_[i] = ttg_[i + 1] + seg_time[i];
+}
+
+double PathGuide::time_to_go(double s) const {
+  const int n = static_cast<int>(cum_.size());
+  if (ttg_.empty() || n == 0) return 0.0;
+  if (n == 1 || s <= 0.0) return ttg_[0];
+  if (s >= cum_.back()) return 0.0;
+  const int i = static_cast<int>(std::upper_bound(cum_.begin(), cum_.end(), s) - cum_.begin()) - 1;
+  const double L = cum_[i + 1] - cum_[i];
+  const double t = L > 0.0 ? (s - cum_[i]) / L : 0.0;
+  return ttg_[i] + t * (ttg_[i + 1] - ttg_[i]);
+}
+
+void PathGuide::point_at(double s, double& x, double& y) const {
+  const int n = static_cast<int>(cum_.size());
+  if (n == 0) {
+    x = y = 0.0;
+    return;
+  }
+  if (n == 1 || s <= 0.0) {
+    x = xy_[0];
+    y = xy_[1];
+    return;
+  }
+  if (s >= cum_.back()) {
+    x = xy_[2 * n - 2];
+    y = xy_[2 * n - 1];
+    return;
+  }
+  const int i = static_cast<int>(std::upper_bound(cum_.begin(), cum_.end(), s) - cum_.begin()) - 1;
+  const double L = cum_[i + 1] - cum_[i];
+  const double t = L > 0.0 ? (s - cum_[i]) / L : 0.0;
+  x = xy_[2 * i] + t * (xy_[2 * i + 2] - xy_[2 * i]);
+  y = xy_[2 * i + 1] + t * (xy_[2 * i + 3] - xy_[2 * i + 1]);
+}
+
+double PathGuide::heading_at(double s) const {
+  const int n = static_cast<int>(cum_.size());
+  if (n < 2) return 0.0;
+  int i = static_cast<int>(std::upper_bound(cum_.begin(), cum_.end(), std::clamp(s, 0.0, cum_.back())) -
+                           cum_.begin()) - 1;
+  i = std::clamp(i, 0, n - 2);
+  // Skip zero-length segments (repeated points) forwards, then backwards.
+  int j = i;
+  while (j < n - 2 && cum_[j + 1] - cum_[j] <= 0.0) ++j;
+  while (j > 0 && cum_[j + 1] - cum_[j] <= 0.0) --j;
+  return std::atan2(xy_[2 * j + 3] - xy_[2 * j + 1], xy_[2 * j + 2] - xy_[2 * j]);
+}
+
+std::pair<double, int> PathGuide::next_domain_change(int domain) const {
+  const int nw = static_cast<int>(wps_.size());
+  for (int j = next_wp_; j < nw; ++j)
+    if (static_cast<int>(wps_[j].domain) != domain) return {std::max(0.0, wp_s_[j] - s_), wps_[j].domain};
+  return {remaining(), -1};
 }
 
 double PathGuide::update(double x, double y) {
@@ -81,6 +147,9 @@ double PathGuide::update(double x, double y) {
     s_ = bs;
     seg_ = bseg;
     cross_ = std::sqrt(best);
+    const double dx = xy_[2 * bseg + 2] - xy_[2 * bseg], dy = xy_[2 * bseg + 3] - xy_[2 * bseg + 1];
+    const double side = dx * (y - xy_[2 * bseg + 1]) - dy * (x - xy_[2 * bseg]);
+    signed_cross_ = side >= 0.0 ? cross_ : -cross_;
   }
   const int nw = static_cast<int>(wps_.size());
   while (next_wp_ < nw &&

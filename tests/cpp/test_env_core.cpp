@@ -78,7 +78,8 @@ TEST(EnvCore, ObsLayoutNamesAndSizes) {
   EnvParams p;
   const auto lay = EnvCore::obs_layout(p);
   const std::vector<std::string> names = {"lidar", "body_velocity", "attitude", "goal", "waypoints",
-                                          "domain", "terrain", "mode", "current"};
+                                          "domain", "terrain", "mode", "current", "carrots", "path",
+                                          "domain_change"};
   ASSERT_EQ(lay.size(), names.size());
   int total = 0;
   for (size_t i = 0; i < lay.size(); ++i) {
@@ -86,10 +87,10 @@ TEST(EnvCore, ObsLayoutNamesAndSizes) {
     total += lay[i].second;
   }
   EXPECT_EQ(total, p.obs_size());
-  EXPECT_EQ(total, 32 + 3 + 2 + 3 + 15 + 3 + 6 + 4 + 2);
+  EXPECT_EQ(total, 32 + 3 + 2 + 3 + 15 + 3 + 6 + 4 + 2 + 6 + 3 + 4);
   p.lidar_beams = 16;
   p.n_waypoints = 2;
-  EXPECT_EQ(p.obs_size(), 16 + 3 + 2 + 3 + 10 + 3 + 6 + 4 + 2);
+  EXPECT_EQ(p.obs_size(), 16 + 3 + 2 + 3 + 10 + 3 + 6 + 4 + 2 + 6 + 3 + 4);
 }
 
 TEST(EnvCore, ObservationValuesOnFlatLand) {
@@ -128,7 +129,78 @@ TEST(EnvCore, ObservationValuesOnFlatLand) {
   k = offset(p, "current");
   EXPECT_EQ(obs[k], 0.0f);
   EXPECT_EQ(obs[k + 1], 0.0f);
-  EXPECT_EQ(k + 2, p.obs_size());
+  // Carrots 1, 2.5 and 5 m ahead on the straight plan: straight ahead, scaled to unit length.
+  k = offset(p, "carrots");
+  for (int j = 0; j < 3; ++j) {
+    EXPECT_FLOAT_EQ(obs[k + 2 * j], 1.0f) << j;
+    EXPECT_FLOAT_EQ(obs[k + 2 * j + 1], 0.0f) << j;
+  }
+  k = offset(p, "path");  // on the plan, heading along it
+  EXPECT_FLOAT_EQ(obs[k], 0.0f);
+  EXPECT_FLOAT_EQ(obs[k + 1], 1.0f);
+  EXPECT_FLOAT_EQ(obs[k + 2], 0.0f);
+  k = offset(p, "domain_change");  // all land: no change ahead, the remaining 10 m / 20 m
+  EXPECT_FLOAT_EQ(obs[k], 0.5f);
+  EXPECT_EQ(obs[k + 1] + obs[k + 2] + obs[k + 3], 0.0f);
+  EXPECT_EQ(k + 4, p.obs_size());
+}
+
+TEST(EnvCore, PlanFeaturesOffThePlan) {
+  const EnvParams p;
+  World w = land();
+  EnvCore env = make(w, p);
+  // Plan along +x at y = 10, then the last waypoint labelled water (a domain change at x = 15).
+  env.set_plan({5.0, 10.0, 10.0, 10.0, 15.0, 10.0}, {{10.0, 10.0, 2}, {15.0, 10.0, 0}});
+  std::vector<float> obs(p.obs_size());
+  // 1 m left of the plan (y = 11), facing +y (90 deg left of the path direction).
+  env.reset(6.0, 11.0, M_PI / 2, 2, 15.0, 10.0, 1, obs.data());
+  int k = offset(p, "path");
+  EXPECT_FLOAT_EQ(obs[k], 0.5f);             // +1 m / 2 m: left of the path
+  EXPECT_NEAR(obs[k + 1], 0.0f, 1e-6);       // heading error -90 deg
+  EXPECT_NEAR(obs[k + 2], -1.0f, 1e-6);
+  // Carrot 1 m ahead of the projection (6, 10): (7, 10), i.e. 1 m right and 1 m forward...
+  // in the body frame (x forward = +y world, y left = -x world): forward -1, left -1.
+  k = offset(p, "carrots");
+  EXPECT_NEAR(obs[k], -1.0 / std::sqrt(2.0), 1e-6);
+  EXPECT_NEAR(obs[k + 1], -1.0 / std::sqrt(2.0), 1e-6);
+  // Carrot 5 m ahead: (11, 10): forward -1, left -5, length sqrt(26) > 5: unit vector.
+  EXPECT_NEAR(obs[k + 4], -1.0 / std::sqrt(26.0), 1e-6);
+  EXPECT_NEAR(obs[k + 5], -5.0 / std::sqrt(26.0), 1e-6);
+  k = offset(p, "domain_change");  // the water waypoint at arc 10 m, projection at 1 m: 9 m
+  EXPECT_FLOAT_EQ(obs[k], 9.0f / 20.0f);
+  EXPECT_EQ(obs[k + 1], 1.0f);
+  EXPECT_EQ(obs[k + 2] + obs[k + 3], 0.0f);
+}
+
+TEST(EnvCore, NominalProgressIsTimeToGoOnTheDomainsSpeeds) {
+  EnvParams p;
+  p.time_penalty = 0.1;
+  p.energy_coef = 0.0;
+  World w = land();
+  EnvCore env = make(w, p);
+  straight_plan(env);
+  std::vector<float> obs(p.obs_size());
+  env.reset(5.0, 10.0, 0.0, 2, 15.0, 10.0, 1, obs.data());
+  double progress = 0.0, progress_time = 0.0;
+  for (int i = 0; i < 30; ++i) {
+    const EnvStep r = env.step(0.8, 0.0, -1, obs.data());
+    EXPECT_NEAR(r.progress_time, r.progress / p.nominal_speed_land, 1e-12);  // all land
+    EXPECT_DOUBLE_EQ(r.reward, p.progress_coef * r.progress_time - 0.1);
+    progress += r.progress;
+    progress_time += r.progress_time;
+  }
+  EXPECT_GT(progress, 0.5);
+  EXPECT_NEAR(progress_time, progress / 1.5, 1e-9);
+  // In water the same metres are worth land/water speed times more.
+  World wa = water();
+  EnvCore ew = make(wa, p);
+  straight_plan(ew, 0);
+  ew.reset(5.0, 10.0, 0.0, 0, 15.0, 10.0, 1, obs.data());
+  for (int i = 0; i < 30; ++i) {
+    const EnvStep r = ew.step(1.0, 0.0, -1, obs.data());
+    EXPECT_NEAR(r.progress_time, r.progress / p.nominal_speed_water, 1e-12);
+  }
+  EXPECT_EQ(ew.plan_version(), 1);
 }
 
 TEST(EnvCore, ObservationWaterCurrentAndWaypointsTurnWithTheRobot) {
@@ -158,6 +230,7 @@ TEST(EnvCore, ObservationWaterCurrentAndWaypointsTurnWithTheRobot) {
 
 TEST(EnvCore, RewardTermsAndClipping) {
   EnvParams p;
+  p.progress_nominal = false;  // progress in metres
   p.progress_coef = 2.0;
   p.time_penalty = 0.1;
   p.energy_coef = 0.5;
@@ -192,6 +265,7 @@ TEST(EnvCore, RewardTermsAndClipping) {
 
 TEST(EnvCore, GoalBonusAndTermination) {
   EnvParams p;
+  p.progress_nominal = false;  // progress in metres
   World w = land();
   EnvCore env = make(w, p);
   straight_plan(env);
@@ -210,6 +284,7 @@ TEST(EnvCore, CollisionTakesPrecedenceOverGoal) {
   GridU8 obstacles = GridU8::Zero(kN, kN);
   obstacles(20, 10) = 1;  // x [5, 5.5], y [10, 10.5]: under the hull's front half
   EnvParams p;
+  p.progress_nominal = false;  // progress in metres
   World w = land(obstacles);
   EnvCore env = make(w, p);
   straight_plan(env);
@@ -257,6 +332,7 @@ TEST(EnvCore, RolloverTerminatesAndYieldsToCollision) {
 
 TEST(EnvCore, ForbiddenZoneIsAViolationNotATermination) {
   EnvParams p;
+  p.progress_nominal = false;  // progress in metres
   World w = land();
   w.forbidden.block(0, 12, kN, kN - 12).setOnes();  // x >= 6 m is forbidden
   EnvCore env = make(w, p);

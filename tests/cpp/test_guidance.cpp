@@ -50,3 +50,39 @@ TEST(PathGuide, WaypointsInTheBodyFrame) {
   EXPECT_THROW(g.set_path({0.0}, {}), std::invalid_argument);
   EXPECT_THROW(g.set_path({0.0, NAN}, {}), std::invalid_argument);
 }
+
+TEST(PathGuide, PointHeadingTimeToGoAndDomainChange) {
+  PathGuide g;
+  // An L: (0, 0) -> (4, 0) -> (4, 3); waypoints at the corner (land) and the end (water).
+  g.set_path({0, 0, 4, 0, 4, 3}, {{4, 0, 2}, {4, 3, 0}});
+  double x, y;
+  g.point_at(2.0, x, y);
+  EXPECT_DOUBLE_EQ(x, 2.0);
+  EXPECT_DOUBLE_EQ(y, 0.0);
+  g.point_at(5.5, x, y);
+  EXPECT_DOUBLE_EQ(x, 4.0);
+  EXPECT_DOUBLE_EQ(y, 1.5);
+  g.point_at(99.0, x, y);  // clamped to the end
+  EXPECT_DOUBLE_EQ(y, 3.0);
+  EXPECT_DOUBLE_EQ(g.heading_at(1.0), 0.0);
+  EXPECT_DOUBLE_EQ(g.heading_at(6.0), M_PI / 2);
+  EXPECT_DOUBLE_EQ(g.time_to_go(1.0), 0.0);  // no segment times yet
+  g.set_segment_times({2.0, 6.0});            // 4 m in 2 s, 3 m in 6 s
+  EXPECT_DOUBLE_EQ(g.time_to_go(0.0), 8.0);
+  EXPECT_DOUBLE_EQ(g.time_to_go(2.0), 7.0);
+  EXPECT_DOUBLE_EQ(g.time_to_go(5.5), 3.0);
+  EXPECT_DOUBLE_EQ(g.time_to_go(7.0), 0.0);
+  EXPECT_THROW(g.set_segment_times({1.0}), std::invalid_argument);
+  EXPECT_THROW(g.set_segment_times({1.0, -1.0}), std::invalid_argument);
+  // Robot 0.5 m right of the first leg at x = 1: signed cross-track -0.5.
+  g.update(1.0, -0.5);
+  EXPECT_DOUBLE_EQ(g.signed_cross_track(), -0.5);
+  g.update(1.2, 0.25);
+  EXPECT_DOUBLE_EQ(g.signed_cross_track(), 0.25);
+  // From land: the water waypoint at arc 7, projection at 1.2.
+  const auto ch = g.next_domain_change(2);
+  EXPECT_NEAR(ch.first, 5.8, 1e-12);
+  EXPECT_EQ(ch.second, 0);
+  // From water: the land waypoint (the next one) is already a change.
+  EXPECT_NEAR(g.next_domain_change(0).first, 2.8, 1e-12);
+}

@@ -189,7 +189,7 @@ def test_obs_layout_adds_up() -> None:
     env = make()
     lay = env.obs_layout
     assert list(lay) == ["lidar", "body_velocity", "attitude", "goal", "waypoints", "domain", "terrain", "mode",
-                         "current"]
+                         "current", "carrots", "path", "domain_change"]
     k = 0
     for s in lay.values():
         assert s.start == k and s.stop > s.start

@@ -118,11 +118,29 @@ def test_bad_actions_rejected(bad: np.ndarray) -> None:
     venv.step(np.zeros((N, 2)))  # still usable
 
 
+def test_agent_mode_control_equals_single_envs() -> None:
+    """mode_control="agent": Dict actions (modes (n,), commands (n, 2)), bitwise equal to
+    gymnasium's SyncVectorEnv over single environments, mode switches included."""
+    kw = {"max_steps": 40, "mode_control": "agent"}
+    rng = np.random.default_rng(3)
+    acts = [{"mode": rng.integers(0, 3, N), "command": rng.uniform(-1, 1, (N, 2)).astype(np.float32)}
+            for _ in range(90)]
+    got_env = make_vec("crossdomain", N, dynamics="planar", **kw)
+    ref_env = _sync("planar", **kw)
+    got = [got_env.reset(seed=5)] + [got_env.step(a) for a in acts]
+    ref = [ref_env.reset(seed=5)] + [ref_env.step(a) for a in acts]
+    for k, (g, r) in enumerate(zip(got, ref)):
+        assert bits_equal(g, r), f"entry {k} differs"
+    assert sum(int(g[4].get("switched", np.zeros(N)).sum()) for g in got[1:]) > 0  # the modes were used
+    with pytest.raises(ValueError, match="mode"):
+        got_env.step({"mode": np.full(N, 3), "command": np.zeros((N, 2))})
+    with pytest.raises(ValueError, match="dict"):
+        got_env.step(np.zeros((N, 2)))
+
+
 def test_bad_construction() -> None:
     with pytest.raises(ValueError, match="num_envs"):
         make_vec("crossdomain", 0)
-    with pytest.raises(ValueError, match="mode_control"):
-        make_vec("crossdomain", 2, mode_control="agent")  # documented: auto only for now
     with pytest.raises(ValueError, match="benchmark"):
         make_vec("cdhssrl/Nowhere-v0", 2)
 

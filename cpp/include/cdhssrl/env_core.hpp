@@ -28,13 +28,26 @@ struct EnvParams {
   double lookahead_far = 2.5;    ///< second terrain probe ahead (m)
   double depth_scale = 1.0;      ///< depths are divided by this (m), then clipped to [-1, 1]
   double current_scale = 1.5;    ///< current components divided by this (m/s), clipped to [-1, 1]
+  double carrot_near = 1.0;      ///< carrot points on the plan this far ahead of the projection (m)
+  double carrot_mid = 2.5;       ///< (m)
+  double carrot_far = 5.0;       ///< (m)
+  double cross_track_scale = 2.0;///< signed cross-track error divided by this (m), clipped to [-1, 1]
+  double domain_change_scale = 20.0;  ///< distance to the next domain change / this (m), clipped to [0, 1]
   double noise_std = 0.0;        ///< Gaussian noise std on the sensed features (normalised units)
   bool auto_mode = true;         ///< the rule-based mode switch (mode_control="auto")
   int max_steps = 2000;          ///< truncation (time limit) in control steps
   // Reward terms (per step).
-  double progress_coef = 1.0;     ///< per metre of progress along the plan
+  /// Progress term: with progress_nominal, progress_coef per second of nominal travel time
+  /// gained along the plan (the potential is the plan's nominal time to go, each segment at
+  /// the nominal speed of its domain, so swimming at the swim speed pays as much per second
+  /// as driving at the land speed); without, progress_coef per metre.
+  bool progress_nominal = true;
+  double progress_coef = 1.0;     ///< per nominal second (or per metre) of progress along the plan
+  double nominal_speed_water = 0.46;      ///< m/s: water mode's steady swim speed (docs/architecture.md)
+  double nominal_speed_transition = 0.5;  ///< m/s: shallows and foreshore (docs/architecture.md)
+  double nominal_speed_land = 1.5;        ///< m/s: land mode's top speed (docs/architecture.md)
   double time_penalty = 0.01;     ///< per step
-  double energy_coef = 0.01;      ///< times |a|^2 of the executed normalised command
+  double energy_coef = 0.0;       ///< times |a|^2 of the executed normalised command (0: a metric only)
   double goal_bonus = 20.0;       ///< on reaching the goal
   double collision_penalty = 20.0;///< on collision (or leaving the map)
   double grounding_penalty = 20.0;///< on grounding
@@ -71,6 +84,7 @@ struct EnvStep {
   double energy_j = 0.0;      ///< physical energy this step (J)
   double distance = 0.0;      ///< distance travelled this step (m)
   double progress = 0.0;      ///< progress along the plan this step (m)
+  double progress_time = 0.0; ///< nominal travel time gained along the plan this step (s)
   double goal_distance = 0.0; ///< distance to the goal (m)
   double action_v = 0.0;      ///< executed (clipped) normalised command
   double action_omega = 0.0;  ///< executed (clipped) normalised command
@@ -142,6 +156,11 @@ class EnvCore {
   /// @brief The episode log.
   const Log& log() const { return log_; }
 
+  /// @brief Nominal speed (m/s) of a domain (EnvParams.nominal_speed_*).
+  double nominal_speed(int domain) const;
+  /// @brief Number of set_plan calls since construction (a replan increments it).
+  int plan_version() const { return plan_version_; }
+
   /// @brief Names and sizes of the observation's fields, in order.
   static std::vector<std::pair<std::string, int>> obs_layout(const EnvParams& params);
 
@@ -164,6 +183,7 @@ class EnvCore {
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
   int steps_ = 0;
+  int plan_version_ = 0;
   bool done_ = false;
   Log log_;
 };

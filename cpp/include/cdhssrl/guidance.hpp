@@ -4,6 +4,7 @@
 /// next waypoints in the robot's body frame.
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace cdhssrl {
@@ -48,6 +49,23 @@ class PathGuide {
   void next_waypoints_body(double x, double y, double yaw, int k, double* out) const;
   /// @brief The waypoints.
   const std::vector<GuideWaypoint>& waypoints() const { return wps_; }
+  /// @brief The point at arc length s (clamped to [0, length]).
+  void point_at(double s, double& x, double& y) const;
+  /// @brief The path's heading (rad) at arc length s (of the segment holding s).
+  double heading_at(double s) const;
+  /// @brief Signed cross-track error at the last update: positive when the robot is left
+  /// of the path's direction (m).
+  double signed_cross_track() const { return signed_cross_; }
+  /// @brief Sets the nominal time to traverse each segment (s); `seg_time` has n - 1
+  /// entries for an n-point path. Enables time_to_go().
+  void set_segment_times(const std::vector<double>& seg_time);
+  /// @brief Nominal time to go from arc length s to the end (s), from the segment times
+  /// (linear within a segment); 0 without segment times.
+  double time_to_go(double s) const;
+  /// @brief Arc length from the projection to the first waypoint at or after the next
+  /// one whose domain differs from `domain`, and that waypoint's domain; (remaining(), -1)
+  /// when no such waypoint is left.
+  std::pair<double, int> next_domain_change(int domain) const;
 
   double search_ahead = 5.0;   ///< forward search window (m)
   double search_behind = 2.0;  ///< backward search window (m)
@@ -60,6 +78,8 @@ class PathGuide {
   std::vector<double> wp_s_;    // arc length of each waypoint's projection
   double s_ = 0.0;
   double cross_ = 0.0;
+  double signed_cross_ = 0.0;
+  std::vector<double> ttg_;     // n: nominal time to go at each vertex
   int seg_ = 0;
   int next_wp_ = 0;
 };

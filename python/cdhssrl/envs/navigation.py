@@ -112,6 +112,12 @@ class NavigationEnv(gym.Env):
             strays ``replan_distance`` from it. Guidance, waypoints and the progress
             reward then follow this local plan.
         greedy_horizon: the greedy planner's horizon (cells, >= 2).
+        random_start: probability (in [0, 1], default 0) that a reset starts the robot
+            at a random vertex of the episode's plan (uniform over its first 90 % of arc
+            length, facing along the plan, at rest, in the mode that suits the domain
+            there) instead of the episode's start, and replans from there; for training,
+            so that the shore and the later transitions are seen early. The info of such
+            a reset has ``random_start=True``. Evaluation should keep 0 (the real start).
         render_mode: ``None`` or ``"rgb_array"``.
         **params: any :class:`EnvParams` field (reward weights, lidar, ...).
 
@@ -143,6 +149,7 @@ class NavigationEnv(gym.Env):
         replan_distance: float = 3.0,
         planner: str = "dstar",
         greedy_horizon: int = 30,
+        random_start: float = 0.0,
         waterscenes_root: str | None = None,
         mvtd_root: str | None = None,
         render_mode: str | None = None,
@@ -162,6 +169,9 @@ class NavigationEnv(gym.Env):
             raise ValueError(f"planner: expected 'dstar' or 'greedy', got {planner!r}")
         if isinstance(greedy_horizon, bool) or not isinstance(greedy_horizon, (int, np.integer)) or greedy_horizon < 2:
             raise ValueError(f"greedy_horizon: expected an integer >= 2 (cells), got {greedy_horizon!r}")
+        if isinstance(random_start, bool) or not isinstance(random_start, (int, float)) \
+                or not 0.0 <= float(random_start) <= 1.0:
+            raise ValueError(f"random_start: expected a probability in [0, 1], got {random_start!r}")
         if split not in SPLITS:
             raise ValueError(f"split: expected one of {', '.join(SPLITS)}, got {split!r}")
         if world not in ("procedural", "sandisland") or (world == "sandisland" and benchmark != "crossdomain"):
@@ -193,6 +203,7 @@ class NavigationEnv(gym.Env):
         self.replan_distance = float(replan_distance)
         self.planner = planner
         self.greedy_horizon = int(greedy_horizon)
+        self.random_start = float(random_start)
         self._world_opts = WorldOptions(
             benchmark, task, world, tuple(size or DEFAULT_SIZE[benchmark] or (0, 0)), float(resolution),
             obstacle_density, int(vessels), (float(vessel_speed[0]), float(vessel_speed[1])),
@@ -341,16 +352,31 @@ class NavigationEnv(gym.Env):
         self._planner = DStarLite(spec.costmap)
         self._plan_xy = None
         self._set_plan(spec.start)
+        start = (float(spec.start[0]), float(spec.start[1]))
+        random_start = False
+        if self.random_start > 0.0 and self._plan_xy is not None and len(self._plan_xy) > 2 \
+                and self.np_random.random() < self.random_start:
+            xy = self._plan_xy
+            cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+            i = int(np.searchsorted(cum, self.np_random.uniform(0.0, 0.9 * cum[-1])))
+            i = min(max(i, 1), len(xy) - 2)
+            start = (float(xy[i, 0]), float(xy[i, 1]))
+            if self.planner == "dstar":
+                self._planner.move_start(start)
+            self._set_plan(start)
+            random_start = True
         first = self._plan_xy[min(3, len(self._plan_xy) - 1)] if self._plan_xy is not None else spec.goal
-        yaw = math.atan2(first[1] - spec.start[1], first[0] - spec.start[0])
-        mode = start_mode(spec.costmap, spec.start)
+        yaw = math.atan2(first[1] - start[1], first[0] - start[0])
+        mode = start_mode(spec.costmap, start)
         self._episode_seed = int(self.np_random.integers(2**63 - 1))
-        core.reset(spec.start[0], spec.start[1], yaw, mode, spec.goal[0], spec.goal[1], self._episode_seed, self._obs)
-        self._prev_domain = int(core.domain_at(*spec.start))
+        core.reset(start[0], start[1], yaw, mode, spec.goal[0], spec.goal[1], self._episode_seed, self._obs)
+        self._prev_domain = int(core.domain_at(*start))
         self._distance = 0.0
-        self._trail: list[tuple[float, float, int]] = [(spec.start[0], spec.start[1], mode)]
+        self._trail: list[tuple[float, float, int]] = [(start[0], start[1], mode)]
         info = {"episode": episode, "task": spec.task, "world": spec.name, "split": self.split,
-                "domain": self._prev_domain, "mode": mode, "optimal_length": spec.optimal_length}
+                "domain": self._prev_domain, "mode": mode, "optimal_length": spec.optimal_length,
+                "waypoint_index": int(core.next_waypoint), "plan_version": 0, "random_start": random_start}
+        self._plan_version0 = int(core.plan_version)
         return self._obs.copy(), info
 
     def _parse_action(self, action: Any) -> tuple[float, float, int]:
@@ -415,7 +441,11 @@ class NavigationEnv(gym.Env):
             "energy_j": r.energy_j,
             "distance": self._distance,
             "progress": r.progress,
+            "progress_time": r.progress_time,
             "goal_distance": r.goal_distance,
+            "waypoint_index": int(self._core.next_waypoint),
+            # replans since reset: a change between two steps means a new plan (waypoint indices restart)
+            "plan_version": int(self._core.plan_version) - self._plan_version0,
             "termination": TERMINATIONS[r.termination],
             "is_success": r.termination == 1,
         }

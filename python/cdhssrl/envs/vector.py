@@ -96,8 +96,6 @@ class BatchVecEnv(VectorEnv):
     def __init__(self, benchmark: str = "crossdomain", num_envs: int = 4, *, threads: int = 2, **kwargs: Any):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs: expected a positive integer, got {num_envs!r}")
-        if kwargs.get("mode_control", "auto") != "auto":
-            raise ValueError("mode_control: the vector environment supports 'auto' only for now")
         self.num_envs = num_envs
         self._batch = _core.envs.BatchEnvCore(threads)
         self.envs = [NavigationEnv(benchmark, **kwargs) for _ in range(num_envs)]
@@ -142,12 +140,22 @@ class BatchVecEnv(VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("step() called before reset()")
+        modes = None
+        if self.envs[0].mode_control == "agent":
+            if not isinstance(actions, dict) or set(actions) != {"mode", "command"}:
+                raise ValueError("actions: expected a dict with keys 'mode' (n,) and 'command' (n, 2)")
+            modes = np.asarray(actions["mode"])
+            if modes.shape != (self.num_envs,) or not np.issubdtype(modes.dtype, np.integer) \
+                    or modes.min() < 0 or modes.max() > 2:
+                raise ValueError(f"actions['mode']: expected ({self.num_envs},) integers in 0..2, got {modes!r}")
+            modes = modes.astype(np.int32)
+            actions = actions["command"]
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions: expected shape ({self.num_envs}, 2), got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError("actions: contain NaN or infinite values")
-        self._batch.step(a, None, self._obs, self._out)
+        self._batch.step(a, modes, self._obs, self._out)
         out = self._out
         rewards = out[:, 0].copy()
         terminated = out[:, 1] > 0.5
