@@ -46,7 +46,7 @@ def _episode_seed(seed: int, episode: int) -> int:
 
 
 def evaluate(
-    controller_factory: Callable[[], Controller] | Controller,
+    controller_factory: Callable[[], Controller] | Controller | Any,
     benchmark: str,
     *,
     split: str = "test",
@@ -58,7 +58,9 @@ def evaluate(
     """Runs a controller on the first ``episodes`` episodes of a benchmark split, in id order.
 
     Args:
-        controller_factory: a callable returning a :class:`Controller` (a class such as
+        controller_factory: an :class:`~cdhssrl.agents.Agent` (its deterministic
+            ``predict(obs, info, state)``, on the environment wrapped by its ``wrap_env``);
+            a callable returning a :class:`Controller` (a class such as
             ``ReferenceController``, or ``lambda: ReferenceController(lookahead_max=3)``),
             called once; or a Controller instance.
         benchmark: ``crossdomain`` | ``water`` | ``dynamic_water`` | ``land``.
@@ -92,6 +94,10 @@ def evaluate(
         n = int(episodes)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+    from .agents import Agent
+
+    if isinstance(controller_factory, Agent):
+        return _evaluate_agent(controller_factory, benchmark, ids[:n], split, seed, dynamics, env_kwargs)
     if isinstance(controller_factory, Controller):
         controller = controller_factory
     elif callable(controller_factory):
@@ -109,6 +115,32 @@ def evaluate(
             controller.reset(env)
             while True:
                 obs, _, terminated, truncated, info = env.step(controller.act(obs))
+                if terminated or truncated:
+                    break
+            log = info["episode_log"]
+            log.extra["split"] = split_of(int(ep))
+            logs.append(log)
+    finally:
+        env.close()
+    return logs
+
+
+def _evaluate_agent(agent: Any, benchmark: str, ids: np.ndarray, split: str, seed: int, dynamics: str,
+                    env_kwargs: dict[str, Any]) -> list[EpisodeLog]:
+    """:func:`evaluate` for an Agent: ``predict(obs, info, state)`` per step, ``state`` None
+    at each episode's first step; ``agent.bind(env)`` after each reset (the privileged
+    reference only)."""
+    base = NavigationEnv(benchmark, dynamics=dynamics, split="test" if split == "all" else split, **env_kwargs)
+    env = agent.wrap_env(base)
+    logs: list[EpisodeLog] = []
+    try:
+        for ep in ids:
+            obs, info = env.reset(seed=_episode_seed(seed, int(ep)), options={"episode": int(ep)})
+            agent.bind(env)
+            state = None
+            while True:
+                action, state = agent.predict(obs, info, state, deterministic=True)
+                obs, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
                     break
             log = info["episode_log"]

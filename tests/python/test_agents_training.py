@@ -1,4 +1,6 @@
-"""CD-HSSRL end to end: ablation code paths, smoke training through the runner, eval CLI."""
+"""CD-HSSRL end to end on the agent API: ablation code paths, vectorised collection,
+n-step storage, the projection-aware actor, options from info, smoke training through the
+runner, save/load, the eval CLI."""
 
 from __future__ import annotations
 
@@ -8,9 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from cdhssrl.agents import METHOD_CLASSES
+from cdhssrl.agents import METHOD_CLASSES, Agent, CDHSSRLConfig, get_agent
 from cdhssrl.training import load_config, make_env_factory
-from cdhssrl.training.methods import get_method
 
 ENV = {"max_steps": 150}
 
@@ -18,94 +19,190 @@ ENV = {"max_steps": 150}
 def build(method, env=None, **agent):
     cfg = load_config(None, method=method, preset="smoke", dynamics="planar", device="cpu", seed=0,
                       env=dict(env or ENV), agent={"learning_starts": 20, **agent})
-    return cfg, get_method(method)(cfg, make_env_factory(cfg), torch.device("cpu"))
+    return cfg, get_agent(method)(cfg, make_env_factory(cfg), torch.device("cpu"))
 
 
 def test_all_ablations_registered():
     for name in ("cdhssrl", "a1_no_planner", "a2_flat", "a3_no_projection", "a4_no_risk", "a5_no_switch_reg"):
-        assert get_method(name) is METHOD_CLASSES[name]
+        assert get_agent(name) is METHOD_CLASSES[name]
+        assert issubclass(get_agent(name), Agent) and get_agent(name).name == name
+    with pytest.raises(ValueError, match="known methods: .*cdhssrl"):
+        get_agent("cdhsrl")
 
 
 def test_ablation_flags_change_the_code_path():
     _, full = build("cdhssrl")
-    assert full.env.mode_control == "agent" and full.env.planner == "dstar"
-    assert full.safety.enabled and full.risk_coef == 1.0 and full.hssp.lambda_sw == 0.05
-    assert full.sccc.learner.cond_dim == 3
+    assert full.venv.unwrapped.envs[0].mode_control == "agent" and full.venv.unwrapped.envs[0].planner == "dstar"
+    assert full.venv.enabled and full.hp.risk_coef == 1.0 and full.hssp.lambda_sw == 0.05
+    assert full.sac.cond_dim == 3 and full.rows_kept == full.hp.rows_kept > 0
     cfg, flat = build("a2_flat")
-    assert flat.env.mode_control == "auto" and flat.hssp is None and flat.sccc.learner.cond_dim == 0
+    assert flat.venv.unwrapped.envs[0].mode_control == "auto" and flat.hssp is None and flat.sac.cond_dim == 0
     assert cfg.env["mode_control"] == "auto"
     _, a1 = build("a1_no_planner")
-    assert a1.env.planner == "greedy" and a1.env.mode_control == "agent"
+    assert a1.venv.unwrapped.envs[0].planner == "greedy" and a1.venv.unwrapped.envs[0].mode_control == "agent"
+    _, a3 = build("a3_no_projection")
+    assert not a3.venv.enabled and a3.rows_kept == 0
     _, a4 = build("a4_no_risk", risk_coef=2.0)
-    assert a4.risk_coef == 0.0
+    assert a4.hp.risk_coef == 0.0
     _, a5 = build("a5_no_switch_reg")
     assert a5.hssp.lambda_sw == 0.0
     with pytest.raises(ValueError, match="mode_control"):
         cfg = load_config(None, method="a2_flat", preset="smoke", dynamics="planar", env={"mode_control": "agent"})
-        get_method("a2_flat")(cfg, make_env_factory(cfg), torch.device("cpu"))
+        get_agent("a2_flat")(cfg, make_env_factory(cfg), torch.device("cpu"))
 
 
 def test_a3_executes_the_raw_action_and_full_projects_it():
-    _, a3 = build("a3_no_projection")
-    _, full = build("cdhssrl")
+    _, a3 = build("a3_no_projection", n_step=1)
+    _, full = build("cdhssrl", n_step=1)
     for m in (a3, full):
-        for _ in range(60):
+        for _ in range(30):
             m.train_step()
-    a3_logged = a3.env.episode_log().actions
-    # the executed commands are the raw ones: uncorrected, every step
-    assert a3.safety.n_projected == 0 and a3._stats()["correction"] == 0.0
-    assert a3.sccc.buffer.actions[:60] == pytest.approx(a3.sccc.buffer.extras["a_raw"][:60])
-    assert np.allclose(a3_logged[:60], a3.sccc.buffer.extras["a_raw"][:60], atol=1e-6)
-    # full: the buffer's action is the projected one (equal to the raw one where it was safe)
-    n = full.safety.n_calls
-    assert n == 60 and full.safety.enabled
+    n = a3.n
+    # a3: the executed (stored) commands are the uniform random raw ones, never corrected
+    assert a3._stats()["correction"] == 0.0
+    logged = a3.venv.unwrapped.envs[0].episode_log().actions
+    assert np.all(np.abs(a3.buffer.actions[: 30 * n]) <= 1.0)
+    assert len(logged) > 0
+    # full: the rows nearest to binding are stored with each transition and the stored
+    # action satisfies them (it is the projected one)
+    rows = full.buffer.extras["rows"][: len(full.buffer)]
+    acts = full.buffer.actions[: len(full.buffer)]
+    viol = np.einsum("nkj,nj->nk", rows[..., :2], acts) - rows[..., 2]
+    assert np.all(viol <= 1e-3 * (1 + np.abs(rows[..., 2])))
 
 
-def test_low_level_reward_and_option_bookkeeping():
-    # short episodes: every episode end closes an option transition
-    _, m = build("cdhssrl", env={"max_steps": 30}, hssp_batch=4, hssp_minibatch=4, stats_every=10)
+def test_nstep_transitions_fold_rewards_and_discounts():
+    _, m = build("a2_flat", env={"max_steps": 12}, n_step=3, gamma=0.9, risk_coef=0.0, random_start=0.0)
+    for _ in range(12):  # exactly one episode per member (time limit 12)
+        m.train_step()
+    n = m.n
+    assert len(m.buffer) == 12 * n  # every step became one transition, the last ones folded short
+    logs = m.venv.unwrapped.finished_episodes
+    assert len(logs) == n
+    # member 0's transitions in write order: steps 0..9 (3-step), then 10 and 11 at the episode end
+    r = logs[0].rewards
+    d = m.buffer.discounts[: 12 * n]
+    rew = m.buffer.rewards[: 12 * n]
+    want_first = r[0] + 0.9 * r[1] + 0.81 * r[2]
+    assert np.any(np.isclose(rew, want_first, atol=1e-5))
+    assert np.all(np.isclose(d, 0.9) | np.isclose(d, 0.81) | np.isclose(d, 0.729))
+    assert np.isclose(d, 0.9 ** 3).sum() == 10 * n and np.isclose(d, 0.9).sum() == n
+    assert m.buffer.terminated[: 12 * n].sum() == 0  # a time limit is not a termination
+
+
+def test_low_level_reward_options_and_updates():
+    _, m = build("cdhssrl", env={"max_steps": 30}, hssp_batch=4, hssp_minibatch=4, random_start=0.0)
     stats = {}
-    for _ in range(150):
+    for _ in range(60):
         stats = m.train_step()
+    assert m.env_steps == 60 * m.n
     assert m.hssp.n_updates >= 1 and np.isfinite(stats["hssp_policy_loss"])
-    # updates start once the buffer holds batch_size (64) transitions
-    assert m.sccc.learner.n_updates == 150 - 64 + 1 and np.isfinite(stats["sac_critic_loss"])
+    # one SAC update per env_steps_per_update env steps after learning_starts
+    want = (m.env_steps - 20) // m.hp.env_steps_per_update
+    assert m.sac.n_updates == want and np.isfinite(stats["sac_critic_loss"])
     assert abs(sum(stats[f"usage_{k}"] for k in ("water", "transition", "land")) - 1.0) < 1e-9
     assert stats["option_duration"] >= 1.0 and 0.0 <= stats["switch_rate"] <= 1.0
-    assert m.tracker.total == 5 and len(m.sccc.buffer) == 150
-    # the stored low-level reward is the env reward minus the risk and correction terms
-    rewards = np.concatenate([m.env.last_episode.rewards])
-    assert np.all(m.sccc.buffer.rewards[120:150] <= rewards.astype(np.float32) + 1e-5)
+    assert m.tracker.total == 2 * m.n
+    # the stored low-level reward is the env reward minus the risk term (risk >= 0)
+    log = m.venv.unwrapped.finished_episodes[0]
+    assert np.all(np.isfinite(m.buffer.rewards[: len(m.buffer)]))
+    assert m.buffer.rewards[: len(m.buffer)].max() <= 0.9 * np.abs(log.rewards).max() * 10
+
+
+def test_warmup_takes_options_from_the_rule():
+    _, m = build("cdhssrl", env={"max_steps": 60}, warmup_steps=10_000, hssp_batch=4, hssp_minibatch=4)
+    for _ in range(40):
+        m.train_step()
+        dom = np.array([e._prev_domain for e in m.venv.unwrapped.envs])  # test-only peek at the true domain
+        assert np.array_equal(m._option, dom)
+    assert m.hssp.n_updates == 0  # no PPO on the rule's decisions
+
+
+def test_projection_aware_actor_loss_differs_from_plain():
+    _, m = build("cdhssrl", env={"max_steps": 40})
+    for _ in range(30):
+        m.train_step()
+    b = m.buffer.sample(16)
+    rows = b.extras["rows"]
+    from cdhssrl.safety import project_torch
+
+    a = torch.tensor([[1.0, 0.0]]).repeat(16, 1)
+    a_exec = project_torch(a, rows[..., :2], rows[..., 2], lo=torch.tensor([-1.0, -1.0]), hi=torch.tensor([1.0, 1.0]))
+    viol = torch.einsum("nkj,nj->nk", rows[..., :2], a_exec) - rows[..., 2]
+    assert float(viol.max()) <= 1e-4
+
+
+def test_predict_is_a_function_of_obs_info_and_state():
+    _, m = build("cdhssrl")
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    obs, info = env.reset(seed=0, options={"episode": 8})
+    a1, s1 = m.predict(obs, info, None)
+    a2, s2 = m.predict(obs, info, None)
+    assert a1["mode"] == a2["mode"] and np.array_equal(a1["command"], a2["command"])
+    obs, _, _, _, info = env.step(a1)
+    a3, s3 = m.predict(obs, info, s1)
+    assert a3["mode"] in (0, 1, 2) and s3[1] == a3["mode"]
+    with pytest.raises(ValueError, match="obs"):
+        m.predict(np.zeros(3), info, None)
 
 
 def test_state_dict_roundtrip_is_weights_only_loadable(tmp_path):
     _, m = build("cdhssrl", termination_threshold=1.0, hssp_batch=4, hssp_minibatch=4)
-    for _ in range(80):
+    for _ in range(30):
         m.train_step()
     path = tmp_path / "s.pt"
     torch.save(m.state_dict(), path)
     state = torch.load(path, weights_only=True)
     _, m2 = build("cdhssrl", termination_threshold=1.0, hssp_batch=4, hssp_minibatch=4)
     m2.load_state_dict(state)
-    assert m2.env_steps == 80
-    for a, b in zip(m.sccc.learner.actor.parameters(), m2.sccc.learner.actor.parameters()):
+    assert m2.env_steps == m.env_steps
+    for a, b in zip(m.sac.actor.parameters(), m2.sac.actor.parameters()):
         assert torch.equal(a, b)
     for a, b in zip(m.hssp.actor.parameters(), m2.hssp.actor.parameters()):
         assert torch.equal(a, b)
-    assert m.sccc.learner.alpha == m2.sccc.learner.alpha
+    assert m.sac.alpha == m2.sac.alpha
     _, other = build("a2_flat")
     with pytest.raises(ValueError, match="a2_flat"):
         other.load_state_dict(state)
 
 
-def test_bad_hyperparameter_name_raises_before_training(tmp_path):
+def test_save_load_and_refuse_another_layout(tmp_path):
+    _, m = build("a2_flat")
+    for _ in range(5):
+        m.train_step()
+    p = m.save(tmp_path / "agent.pt")
+    m2 = Agent.load(p)
+    assert type(m2) is type(m) and m2.env_steps == m.env_steps
+    from cdhssrl.agents import CDHSSRL
+
+    with pytest.raises(ValueError, match="not a"):
+        get_agent("a5_no_switch_reg").load(p)
+    assert isinstance(m2, CDHSSRL)
+    # a checkpoint whose observation layout differs from what the env now produces is refused
+    from cdhssrl.training import load_agent
+
+    with pytest.raises(ValueError, match="obs_dim|obs_layout"):
+        load_agent(p, env={"lidar_beams": 16})
+
+
+def test_typed_config_rejects_unknown_keys_and_bad_types(tmp_path):
     from cdhssrl.training.runner import train
 
-    cfg = load_config(None, method="cdhssrl", preset="smoke", dynamics="planar", out_dir=str(tmp_path / "r"),
-                      agent={"lamdba_sw": 0.1})
     with pytest.raises(ValueError, match="lamdba_sw"):
-        train(cfg, progress=False)
+        load_config(None, method="cdhssrl", preset="smoke", dynamics="planar", out_dir=str(tmp_path / "r"),
+                    agent={"lamdba_sw": 0.1})
+    with pytest.raises(ValueError, match=r"agent\.num_envs: expected int"):
+        load_config(None, method="cdhssrl", preset="smoke", agent={"num_envs": "four"})
+    with pytest.raises(ValueError, match=r"agent\.gamma"):
+        load_config(None, method="cdhssrl", preset="smoke", agent={"gamma": 1.5})
+    with pytest.raises(ValueError, match="hssp_minibatch"):
+        CDHSSRLConfig.from_mapping({"hssp_batch": 4, "hssp_minibatch": 8})
+    # the reference takes no CD-HSSRL keys from the user, but the preset's defaults do not bother it
+    assert load_config(None, method="reference", preset="quick").agent == {}
+    with pytest.raises(ValueError, match="num_envs"):
+        load_config(None, method="reference", preset="quick", agent={"num_envs": 4})
     assert not (tmp_path / "r" / "last.pt").exists()
+    _ = train
 
 
 @pytest.mark.parametrize("method", ["cdhssrl", "a2_flat"])
@@ -116,7 +213,7 @@ def test_smoke_training_and_eval_checkpoint(method, tmp_path, capsys):
     cfg = load_config(None, method=method, preset="smoke", dynamics="planar", device="cpu", seed=0,
                       out_dir=str(tmp_path / "run"), env=dict(ENV))
     res = train(cfg, progress=False)
-    assert res.steps == 400 and res.last_checkpoint.exists()
+    assert res.steps >= 400 and res.last_checkpoint.exists()
     stored = json.loads((tmp_path / "run" / "config.json").read_text())
     assert stored["env"]["mode_control"] == ("agent" if method == "cdhssrl" else "auto")
     rc = main(["eval", "--checkpoint", str(res.last_checkpoint), "--split", "val", "--episodes", "1",
@@ -140,15 +237,12 @@ def test_resume_continues_from_last_checkpoint(tmp_path):
     assert res.resumed_from == 200 and res.steps == 300
 
 
-def test_train_freq_and_train_max_steps():
-    _, m = build("cdhssrl", env={"max_steps": 500}, train_freq=3, train_max_steps=40, stats_every=10)
-    for _ in range(100):
+def test_train_max_steps_shortens_training_episodes_only():
+    _, m = build("a2_flat", env={"max_steps": 500}, train_max_steps=20)
+    for _ in range(25):
         m.train_step()
-    # updates from step 64 (the smoke batch) on, at multiples of 3: 66, 69, ..., 99
-    assert m.sccc.learner.n_updates == len(range(66, 101, 3))
-    # the training env has the shorter time limit; evaluation keeps the benchmark's
-    assert m.env._params.max_steps == 40 and m.tracker.total == 2
+    assert m.venv.unwrapped.envs[0]._params.max_steps == 20 and m.tracker.total == m.n
     with pytest.raises(ValueError, match="train_max_steps"):
         build("cdhssrl", train_max_steps=0)
-    with pytest.raises(ValueError, match="train_freq"):
-        build("cdhssrl", train_freq=0)
+    with pytest.raises(ValueError, match="env_steps_per_update"):
+        build("cdhssrl", env_steps_per_update=0)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from cdhssrl.agents import HSSP, OptionTransition, smdp_return, switching_loss, termination_reason
-from cdhssrl.agents.cdhssrl_method import resolve_agent_config
+from cdhssrl.agents import CDHSSRLConfig
 from cdhssrl.agents.options import LAND, TRANSITION, WATER, check_threshold
 from cdhssrl.rl import CategoricalActor, make_generator
 
@@ -66,10 +66,17 @@ def test_option_transition_smdp_return_and_discount():
     assert not tr.has_prev
 
 
-def test_hssp_gae_uses_per_transition_discount():
+def test_hssp_advantage_is_each_option_transitions_own_td_error(monkeypatch):
+    """Option transitions of N environments interleave in HSSP's list: each bootstraps from
+    its own s' with its own discount gamma^k, never through the next entry."""
+    import cdhssrl.agents.hssp as hssp_mod
+
     torch.manual_seed(0)
-    h = HSSP(4, hidden=(8,), batch=2, minibatch=2, epochs=1, gamma=0.9, gae_lambda=1.0,
+    h = HSSP(4, hidden=(8,), batch=2, minibatch=2, epochs=1, gamma=0.9, gae_lambda=0.0,
              generator=make_generator(0), rng=np.random.default_rng(0))
+    with torch.no_grad():  # V = 0 everywhere
+        for p in h.critic.parameters():
+            p.zero_()
     s0, s1, s2 = (np.full(4, v, np.float32) for v in (0.1, 0.2, 0.3))
     a = OptionTransition(s0, 0, math.log(1 / 3), 0.0, None, 0.9)
     for r in (1.0, 1.0):
@@ -78,12 +85,17 @@ def test_hssp_gae_uses_per_transition_discount():
     b.add(2.0)
     h.finish(a, s1, False, False)
     assert h.finish(b, s2, True, False)  # ready
-    # With V = 0 stored and lambda = 1: A_b = 2, A_a = 1 + 0.9 + 0.81 * 2 (discount gamma^2).
-    from cdhssrl.rl import gae
-    adv, _ = gae(np.array([[a.ret], [b.ret]]), np.zeros((2, 1)), np.array([[0.0], [1.0]]), np.zeros(1),
-                 np.array([[a.disc], [b.disc]]), 1.0)
-    assert adv[:, 0] == pytest.approx([1.9 + 0.81 * 2.0, 2.0])
+    seen = {}
+    real = hssp_mod.ppo_update
+
+    def spy(actor, critic, opt, buf, **kw):
+        seen["adv"] = buf.advantages.copy()
+        return real(actor, critic, opt, buf, **kw)
+
+    monkeypatch.setattr(hssp_mod, "ppo_update", spy)
     out = h.update()
+    # A_a = 1 + 0.9 * 1 + 0.81 * V(s1) = 1.9 (not chained into b's reward); A_b = 2
+    assert seen["adv"][:, 0] == pytest.approx([1.9, 2.0])
     assert np.isfinite(out["hssp_loss"]) and h.done_transitions == []
 
 
@@ -109,37 +121,42 @@ def test_switching_loss_zero_for_identical_positive_otherwise_and_descends():
 
 def test_agent_config_rejects_unknown_names_and_bad_values():
     with pytest.raises(ValueError, match=r"lamda_sw.*risk_kof|risk_kof.*lamda_sw"):
-        resolve_agent_config({"lamda_sw": 0.1, "risk_kof": 1.0}, "quick")
-    # preset keys shared with other methods are accepted
-    hp = resolve_agent_config({"num_envs": 4}, "quick")
-    assert hp["lambda_sw"] == 0.05 and hp["termination_threshold"] == 0.5
+        CDHSSRLConfig.from_mapping({"lamda_sw": 0.1, "risk_kof": 1.0})
+    hp = CDHSSRLConfig.from_mapping({"num_envs": 4})
+    assert hp.lambda_sw == 0.05 and hp.termination_threshold == 0.5 and hp.num_envs == 4
     with pytest.raises(ValueError, match="hssp_batch"):
-        resolve_agent_config({"hssp_batch": 0})
+        CDHSSRLConfig.from_mapping({"hssp_batch": 0})
     with pytest.raises(ValueError, match="termination_threshold"):
-        resolve_agent_config({"termination_threshold": 0})
+        CDHSSRLConfig.from_mapping({"termination_threshold": 0})
     with pytest.raises(ValueError, match="risk_coef"):
-        resolve_agent_config({"risk_coef": -1.0})
-    # ablation settings override the agent section
-    assert resolve_agent_config({"lambda_sw": 0.3}, None, {"lambda_sw": 0.0})["lambda_sw"] == 0.0
+        CDHSSRLConfig.from_mapping({"risk_coef": -1.0})
+    with pytest.raises(ValueError, match=r"hidden_sizes: expected"):
+        CDHSSRLConfig.from_mapping({"hidden_sizes": [64, "x"]})
+    assert CDHSSRLConfig.from_mapping({"hidden_sizes": [64, 32]}).hidden_sizes == (64, 32)
 
 
-def test_option_tracker_on_a_fake_env_and_timeout():
-    from types import SimpleNamespace
-
+def test_option_tracker_reads_info_and_times_out():
     from cdhssrl.agents import OptionTracker
 
-    plan = np.zeros((2, 2))
-    env = SimpleNamespace(_prev_domain=WATER, _core=SimpleNamespace(next_waypoint=0), plan_xy=plan)
-    t = OptionTracker(0.5)
-    assert t.reset(env) == "start"
-    assert t.step(env, U, 0) is None
-    env._core.next_waypoint = 1
-    assert t.step(env, U, 0) == "waypoint"
-    env._prev_domain = TRANSITION
-    assert t.step(env, U, 0) == "enter_transition"
+    t = OptionTracker(0.5, n=1)
+    assert t.reset(0, {"domain": WATER, "waypoint_index": 0, "plan_version": 0}) == "start"
+    assert t.step([WATER], [0], [0], U[None], np.array([0])) == [None]
+    assert t.step([WATER], [1], [0], U[None], np.array([0])) == ["waypoint"]
+    assert t.step([WATER], [0], [1], U[None], np.array([0])) == [None]  # a replan resets the index
+    assert t.step([TRANSITION], [0], [1], U[None], np.array([0])) == ["enter_transition"]
     # timeout (extension, off by default): counts steps since the last termination
-    t = OptionTracker(0.5, max_option_steps=3)
-    t.reset(env)
-    assert [t.step(env, U, 0) for _ in range(7)] == [None, None, "timeout", None, None, "timeout", None]
+    t = OptionTracker(0.5, max_option_steps=3, n=2)
+    for i in range(2):
+        t.reset(i, {"domain": WATER})
+    got = [t.step([WATER] * 2, [0, 0], [0, 0], None, np.array([0, 0])) for _ in range(7)]
+    assert [g[0] for g in got] == [None, None, "timeout", None, None, "timeout", None]
+    # deadlock (extension): the projection cancelled the command deadlock_steps steps in a row
+    t = OptionTracker(0.5, n=1, deadlock_steps=3)
+    t.reset(0, {"domain": LAND})
+    stuck = [True, True, False, True, True, True, True]
+    got = [t.step([LAND], [0], [0], None, np.array([2]), np.array([s]))[0] for s in stuck]
+    assert got == [None, None, None, None, None, "deadlock", None]
     with pytest.raises(ValueError, match="max_option_steps"):
         OptionTracker(0.5, max_option_steps=0)
+    with pytest.raises(ValueError, match="deadlock_steps"):
+        OptionTracker(0.5, deadlock_steps=0)

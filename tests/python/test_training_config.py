@@ -6,7 +6,8 @@ import pytest
 import training_fakes  # noqa: F401 - registers "fake"
 import yaml
 
-from cdhssrl.training import available_methods, get_method, load_config, load_preset
+from cdhssrl.agents import available_agents, get_agent
+from cdhssrl.training import load_config, load_preset
 from cdhssrl.training.config import PRESETS, TrainConfig, preset_path
 
 
@@ -72,6 +73,6 @@ def test_method_is_required_and_unknown_file_keys_are_named(tmp_path) -> None:
 
 
 def test_registry_lists_known_names() -> None:
-    assert {"reference", "fake"} <= set(available_methods())
+    assert {"reference", "fake"} <= set(available_agents())
     with pytest.raises(ValueError, match="known methods: .*fake.*reference"):
-        get_method("nope")
+        get_agent("nope")

@@ -13,24 +13,22 @@ from typing import Any
 import numpy as np
 import torch
 
-from cdhssrl.controllers import Controller
-from cdhssrl.training import EpisodeTracker, Method, capture_rng, register_method, restore_rng
+from dataclasses import dataclass
+
+from cdhssrl.agents import Agent, AgentConfig, EpisodeTracker, capture_rng, register_agent, restore_rng
 
 
-class FakeController(Controller):
-    def __init__(self, w: np.ndarray) -> None:
-        super().__init__()
-        self.w = np.asarray(w, dtype=np.float64)
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        self._check_bound(obs)
-        return np.tanh(self.w).astype(np.float32)
+@dataclass
+class FakeConfig(AgentConfig):
+    sleep: float = 0.0
 
 
-class FakeMethod(Method):
+class FakeMethod(Agent):
+    config_cls = FakeConfig
+
     def __init__(self, config: Any, env_factory: Any, device: torch.device) -> None:
         super().__init__(config, env_factory, device)
-        self.sleep = float(config.agent.get("sleep", 0.0))
+        self.sleep = float(self.hp.sleep)
         self.rng = np.random.default_rng(config.seed)
         self.env = env_factory("train")
         self.w = torch.tensor([0.5, 0.0], dtype=torch.float64)
@@ -67,11 +65,12 @@ class FakeMethod(Method):
         restore_rng(state["rng"], {"policy": self.rng})
         self._obs = None  # environments cannot be restored mid-episode
 
-    def controller(self) -> Controller:
-        return FakeController(self.w.numpy().copy())
+    def predict(self, obs: Any, info: Any = None, state: Any = None, deterministic: bool = True) -> Any:
+        assert np.shape(obs) == self.env.observation_space.shape
+        return np.tanh(self.w.numpy()).astype(np.float32), None
 
     def close(self) -> None:
         self.env.close()
 
 
-register_method("fake", FakeMethod, overwrite=True)
+register_agent("fake", FakeMethod, overwrite=True)

@@ -133,6 +133,18 @@ class HSSP:
         return self.actor(o)[0].exp().cpu().numpy().astype(np.float64)
 
     @torch.inference_mode()
+    def probs_batch(self, obs: np.ndarray) -> np.ndarray:
+        """``pi_H(.|obs)`` for a batch ``(N, obs_dim)`` -> ``(N, 3)``."""
+        o = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        return self.actor(o).exp().cpu().numpy().astype(np.float64)
+
+    @torch.inference_mode()
+    def values_batch(self, obs: np.ndarray) -> np.ndarray:
+        """``V(obs)`` for a batch ``(N, obs_dim)`` -> ``(N,)``."""
+        o = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        return self.critic(o).reshape(-1).cpu().numpy().astype(np.float64)
+
+    @torch.inference_mode()
     def value(self, obs: np.ndarray) -> float:
         o = torch.as_tensor(obs, dtype=torch.float32, device=self.device).unsqueeze(0)
         return float(self.critic(o)[0])
@@ -185,13 +197,16 @@ class HSSP:
         with torch.inference_mode():
             v_next = self.critic(torch.as_tensor(next_obs, device=self.device)).cpu().numpy()
         for j, (tr, _, term, trunc) in enumerate(trs):
-            done = term or trunc
-            buf.add(tr.obs[None], np.array([tr.option]), np.array([tr.ret]), np.array([float(done)]),
+            # Every option transition bootstraps from its own s' (V(s') unless it terminated
+            # the episode): the transitions of N environments interleave in the list, so a
+            # GAE chain through the next entry would mix environments. Each row is marked
+            # done, and non-terminal rows "truncated" with final value V(s'): the advantage
+            # is the one-option TD error R + gamma^k V(s') - V(s).
+            buf.add(tr.obs[None], np.array([tr.option]), np.array([tr.ret]), np.array([1.0]),
                     np.array([tr.value]), np.array([tr.log_prob]), discounts=np.array([tr.disc]),
-                    truncated=np.array([trunc and not term]), final_values=np.array([v_next[j]]),
+                    truncated=np.array([not term]), final_values=np.array([v_next[j]]),
                     extras={"prev_obs": tr.prev_obs[None], "has_prev": np.array([[float(tr.has_prev)]])})
-        # V after the last transition: its s' (the next option starts there) unless it ended the episode.
-        buf.compute_returns_and_advantages(np.array([v_next[-1]]))
+        buf.compute_returns_and_advantages(np.zeros(1))
         lam = self.lambda_sw
 
         def extra(mb: Any, policy: CategoricalActor) -> torch.Tensor:

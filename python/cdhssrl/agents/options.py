@@ -9,19 +9,22 @@ environment step (and forced at episode start). The option in force ``o`` ends
 (``beta = 1``) when any of these holds, checked in this order (the first gives the reason):
 
 (a) ``"enter_transition"``: the robot ENTERED the transition region: the domain under the
-    robot (the environment's true domain of the robot's cell) is ``transition`` now and
+    robot (``info["domain"]``, the environment's domain of the robot's cell) is ``transition`` now and
     was ``water`` or ``land`` before the step. Staying inside the transition region does
     not fire again; leaving it does not fire (a waypoint or the threshold does then).
 (b) ``"waypoint"``: the robot reached a waypoint: the guidance's next-waypoint index
-    (``EnvCore.next_waypoint``) increased during the step while the plan stayed the same
-    object. A replan resets the index to 0: that is not a waypoint reached.
+    (``info["waypoint_index"]``) increased during the step while the plan stayed the same
+    (``info["plan_version"]`` unchanged). A replan resets the index to 0: that is not a
+    waypoint reached.
 (c) ``"threshold"``: with ``p = pi_H(.|s)``, ``p[o] < termination_threshold * max(p)``:
     the high-level policy now prefers another option by more than the factor
     ``1 / termination_threshold``. ``termination_threshold`` is in ``(0, 1]`` (default
     0.5; the paper studies 0.3 .. 0.9). A higher threshold terminates more readily: at 1
     any option that is not (one of) the most probable ends at once.
 
-(d) ``"timeout"`` (an extension, OFF by default, not in the paper): the option has run
+(d) ``"deadlock"`` (an extension, not in the paper): the safety projection cancelled the
+    command for ``deadlock_steps`` consecutive steps (see :class:`OptionTracker`).
+(e) ``"timeout"`` (an extension, OFF by default, not in the paper): the option has run
     ``max_option_steps`` steps. ``None`` (default) keeps the paper's rule (a)-(c).
 
 Plus ``"start"`` at the first step of an episode. At a termination ``pi_H`` picks the
@@ -43,7 +46,7 @@ WATER, TRANSITION, LAND = 0, 1, 2
 N_OPTIONS = 3
 OPTION_NAMES = ("water", "transition", "land")
 #: Termination reasons (``None``: the option continues).
-REASONS = ("start", "enter_transition", "waypoint", "threshold", "timeout")
+REASONS = ("start", "enter_transition", "waypoint", "threshold", "timeout", "deadlock")
 
 
 def check_threshold(threshold: Any) -> float:
@@ -78,48 +81,71 @@ def termination_reason(prev_domain: int, domain: int, prev_waypoint: int, waypoi
 
 
 class OptionTracker:
-    """Per-environment state of the termination rule (domain, waypoint index, plan).
+    """The termination rule for ``n`` environments at once, from what the environments
+    report in ``info`` (``domain``, ``waypoint_index``, ``plan_version``): no private
+    environment state, so it works under wrappers and vector environments alike.
 
-    The training loop and the evaluation controller both use it, so the rule is the same
-    code in both::
+    The training loop (all ``n`` members of a vector environment) and the evaluation
+    policy (``n = 1``) both use it, so the rule is the same code in both::
 
-        tracker.reset(env)                      # after env.reset: termination "start"
-        ... env.step(...)
-        reason = tracker.step(env, probs, option)   # after each step
+        tracker.reset(i, info_i)                    # after a reset of member i: "start"
+        ... step ...
+        reasons = tracker.step(domain, waypoint, plan, probs, options, stuck)
+
+    ``stuck`` (bool per member) feeds the deadlock rule (an extension, see
+    ``deadlock_steps``): when the safety projection has cancelled the command for
+    ``deadlock_steps`` consecutive steps the option ends with reason ``"deadlock"``, so
+    ``pi_H`` chooses again instead of the low level pushing into the constraint for ever.
+    ``None`` disables it.
     """
 
-    def __init__(self, threshold: float = 0.5, max_option_steps: int | None = None) -> None:
+    def __init__(self, threshold: float = 0.5, max_option_steps: int | None = None, n: int = 1,
+                 deadlock_steps: int | None = None) -> None:
         self.threshold = check_threshold(threshold)
-        if max_option_steps is not None and (isinstance(max_option_steps, bool) or not isinstance(
-                max_option_steps, (int, np.integer)) or max_option_steps < 1):
-            raise ValueError(f"max_option_steps: expected None or an integer >= 1, got {max_option_steps!r}")
+        for name, v in (("max_option_steps", max_option_steps), ("deadlock_steps", deadlock_steps)):
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
+                raise ValueError(f"{name}: expected None or an integer >= 1, got {v!r}")
         self.max_option_steps = None if max_option_steps is None else int(max_option_steps)
-        self._k = 0
-        self._domain = -1
-        self._waypoint = 0
-        self._plan: Any = None
+        self.deadlock_steps = None if deadlock_steps is None else int(deadlock_steps)
+        self.n = int(n)
+        self.k = np.zeros(self.n, dtype=np.int64)
+        self.stuck = np.zeros(self.n, dtype=np.int64)
+        self.domain = np.zeros(self.n, dtype=np.int64)
+        self.waypoint = np.zeros(self.n, dtype=np.int64)
+        self.plan = np.zeros(self.n, dtype=np.int64)
 
-    @staticmethod
-    def _read(env: Any) -> tuple[int, int, Any]:
-        base = getattr(env, "unwrapped", env)
-        # _prev_domain: the env's true domain of the robot's cell after the last step.
-        return int(base._prev_domain), int(base._core.next_waypoint), base.plan_xy
-
-    def reset(self, env: Any) -> str:
-        self._domain, self._waypoint, self._plan = self._read(env)
-        self._k = 0
+    def reset(self, i: int, info: Any) -> str:
+        """Member ``i`` started an episode (``info``: its reset info)."""
+        self.domain[i] = int(info["domain"])
+        self.waypoint[i] = int(info.get("waypoint_index", 0))
+        self.plan[i] = int(info.get("plan_version", 0))
+        self.k[i] = 0
+        self.stuck[i] = 0
         return "start"
 
-    def step(self, env: Any, probs: np.ndarray | None, option: int) -> str | None:
-        """The reason the option in force ends after this step (``None``: it continues);
-        a returned reason starts the count of the next option's steps."""
-        domain, waypoint, plan = self._read(env)
-        reason = termination_reason(self._domain, domain, self._waypoint, waypoint, plan is self._plan,
-                                    probs, option, self.threshold)
-        self._domain, self._waypoint, self._plan = domain, waypoint, plan
-        self._k += 1
-        if reason is None and self.max_option_steps is not None and self._k >= self.max_option_steps:
-            reason = "timeout"
-        if reason is not None:
-            self._k = 0
-        return reason
+    def step(self, domain: np.ndarray, waypoint: np.ndarray, plan: np.ndarray, probs: np.ndarray | None,
+             options: np.ndarray, stuck: np.ndarray | None = None) -> list[str | None]:
+        """Reasons the options in force end after this step (``None``: continues), per member;
+        a returned reason starts the count of the member's next option."""
+        domain = np.asarray(domain, dtype=np.int64).reshape(self.n)
+        waypoint = np.asarray(waypoint, dtype=np.int64).reshape(self.n)
+        plan = np.asarray(plan, dtype=np.int64).reshape(self.n)
+        self.k += 1
+        if stuck is not None:
+            st = np.asarray(stuck, dtype=bool).reshape(self.n)
+            self.stuck = np.where(st, self.stuck + 1, 0)
+        out: list[str | None] = []
+        for i in range(self.n):
+            reason = termination_reason(int(self.domain[i]), int(domain[i]), int(self.waypoint[i]), int(waypoint[i]),
+                                        bool(plan[i] == self.plan[i]), None if probs is None else probs[i],
+                                        int(options[i]), self.threshold)
+            if reason is None and self.deadlock_steps is not None and self.stuck[i] >= self.deadlock_steps:
+                reason = "deadlock"
+            if reason is None and self.max_option_steps is not None and self.k[i] >= self.max_option_steps:
+                reason = "timeout"
+            if reason is not None:
+                self.k[i] = 0
+                self.stuck[i] = 0
+            out.append(reason)
+        self.domain[:], self.waypoint[:], self.plan[:] = domain, waypoint, plan
+        return out

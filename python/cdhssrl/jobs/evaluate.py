@@ -22,36 +22,26 @@ def load_method(checkpoint: str | Path | None = None, *, method: str | None = No
         ValueError: a corrupt or mismatched checkpoint, an unknown method, or a method that
             must be trained first.
     """
-    from ..training import get_method, load_checkpoint, load_config, make_env_factory, resolve_device
+    from ..agents import get_agent
+    from ..training import load_agent, load_config, make_env_factory, resolve_device
 
-    dev = resolve_device(device)
     if checkpoint is not None:
-        payload = load_checkpoint(checkpoint)
-        stored = dict(payload["config"] or {})
-        for k, v in (("benchmark", benchmark), ("task", task), ("dynamics", dynamics)):
-            if v is not None:
-                stored[k] = v
-        if benchmark is not None and task is None and benchmark != "crossdomain":
-            stored["task"] = None
-        stored["device"] = device
-        stored.pop("out_dir", None)
-        cfg = load_config(stored)
-        m = get_method(cfg.method)(cfg, make_env_factory(cfg), dev)
-        m.load_state_dict(payload["state"])
-        return m, cfg
+        m = load_agent(checkpoint, device=device, benchmark=benchmark, task=task, dynamics=dynamics)
+        return m, m.config
     if method is None:
         raise ValueError("method: give a checkpoint or a method name")
     cfg = load_config(None, method=method, benchmark=benchmark or "crossdomain", task=task, dynamics=dynamics or "ode",
                       device=device, preset="smoke")
-    m = get_method(cfg.method)(cfg, make_env_factory(cfg), dev)
-    if m.trainable:
+    cls = get_agent(cfg.method)
+    if cls.trainable:
         raise ValueError(f"method: {cfg.method!r} must be trained first; evaluate its checkpoint with --checkpoint")
+    m = cls(cfg, make_env_factory(cfg), resolve_device(device))
     return m, cfg
 
 
 def evaluate_to(out: str | Path, method: Any, cfg: Any, *, split: str = "test", episodes: int | None = 100,
                 seed: int = 0, label: str | None = None) -> dict[str, Any]:
-    """Runs ``method.controller()`` on the split's first ``episodes`` episodes; writes
+    """Runs the agent's deterministic policy on the split's first ``episodes`` episodes; writes
     ``metrics.json``, ``metrics.md`` and ``episodes.npz`` under ``out``; returns the summary
     (``metrics`` and ``logs`` included)."""
     from ..episodes import save_npz
@@ -59,7 +49,7 @@ def evaluate_to(out: str | Path, method: Any, cfg: Any, *, split: str = "test", 
     from ..metrics import compute_metrics, markdown_table
 
     env_kwargs = {k: v for k, v in cfg.env.items() if k != "episodes"}
-    logs = evaluate(method.controller(), cfg.benchmark, split=split, episodes=episodes, seed=seed,
+    logs = evaluate(method, cfg.benchmark, split=split, episodes=episodes, seed=seed,
                     dynamics=cfg.dynamics, task=cfg.task, **env_kwargs)
     env_info = {"benchmark": cfg.benchmark, "task": cfg.task, "dynamics": cfg.dynamics, "env": env_kwargs}
     for log in logs:

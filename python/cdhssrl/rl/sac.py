@@ -122,14 +122,18 @@ class SACLearner:
         return float(self.log_alpha.detach().exp())
 
     def update(self, batch: ReplayBatch, cond: torch.Tensor | None = None,
-               next_cond: torch.Tensor | None = None, *, stats: bool = True
+               next_cond: torch.Tensor | None = None, *, stats: bool = True,
+               actor_transform: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]] | None = None
                ) -> dict[str, torch.Tensor]:
         """One gradient step of critics, actor and alpha, then the target update.
 
         ``cond``/``next_cond (B, C)``: conditioning of ``obs``/``next_obs`` when
-        ``cond_dim > 0``. Returns 0-dim tensors (``critic_loss``, ``actor_loss``,
-        ``alpha_loss``, ``alpha``, ``q``, ``entropy``) without a host sync; ``stats=False``
-        returns an empty dict.
+        ``cond_dim > 0``. ``actor_transform(a_pi) -> (a_exec, penalty)``: the actor is
+        scored on the action that would be EXECUTED, ``Q(s, a_exec)`` minus a per-row
+        ``penalty (B,)`` (e.g. a differentiable safety projection and its correction
+        cost), instead of ``Q(s, a_pi)``. Returns 0-dim tensors (``critic_loss``,
+        ``actor_loss``, ``alpha_loss``, ``alpha``, ``q``, ``entropy``) without a host sync;
+        ``stats=False`` returns an empty dict.
         """
         obs, next_obs = batch.obs, batch.next_obs
         alpha = self.log_alpha.detach().exp()
@@ -147,7 +151,11 @@ class SACLearner:
 
         for p in self._critic_params:
             p.requires_grad_(False)
-        q_pi = self.critic.all_q(obs, a_pi, cond).amin(0)
+        if actor_transform is not None:
+            a_exec, penalty = actor_transform(a_pi)
+            q_pi = self.critic.all_q(obs, a_exec, cond).amin(0) - penalty
+        else:
+            q_pi = self.critic.all_q(obs, a_pi, cond).amin(0)
         for p in self._critic_params:
             p.requires_grad_(True)
         actor_loss = (alpha * logp_pi - q_pi).mean()

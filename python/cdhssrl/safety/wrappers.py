@@ -156,10 +156,24 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
     members are built in one native call (GIL released) and projected by one
     :class:`BatchProjector` (N persistent OSQP problems behind a vectorised feasibility
     check). ``infos["safety_status"]`` holds the status code per member
-    (:data:`cdhssrl.safety.STATUSES`) and ``infos["safety_correction"]`` |a_safe - a_raw|.
+    (:data:`cdhssrl.safety.STATUSES`) and ``infos["safety_correction"]`` |a_safe - a_raw|,
+    ``infos["safety_a_safe"]`` the executed commands ``(N, 2)``.
+
+    Args:
+        rows_kept: also report the ``rows_kept`` rows nearest to binding (smallest
+            ``b_i / |A_i|``) of each member's pre-step state as ``infos["safety_rows"]``
+            ``(N, rows_kept, 3)`` float32 ``(A_i0, A_i1, b_i)``, unused rows ``(0, 0, 1)``
+            (always satisfied): what an agent needs to differentiate through the
+            projection (:func:`cdhssrl.safety.project_torch`). 0 (default): not reported.
+        enabled: False passes the raw commands through unprojected (clipped to the box)
+            while still reporting rows and risk (ablation A3, no projection).
+        risk: a :class:`RiskModel`: also report ``infos["risk"]``, the per-step
+            P(collision or grounding | s, a_raw) of each member's raw command
+            (:meth:`RiskModel.step_probability_from`) at the pre-step state.
     """
 
     def __init__(self, env: Any, builder: ConstraintBuilder | None = None, *, lambda_safe: float = 1.0,
+                 rows_kept: int = 0, risk: RiskModel | None = None, enabled: bool = True,
                  **projector_kwargs: Any) -> None:
         from ..envs.vector import BatchVecEnv
         from .projection import BatchProjector
@@ -176,6 +190,13 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
         self._kind = np.zeros((n, m), dtype=np.uint8)
         self._count = np.zeros(n, dtype=np.int32)
         self._builders = [ConstraintBuilder(self.builder.params) for _ in range(n)]
+        if isinstance(rows_kept, bool) or not isinstance(rows_kept, int) or not 0 <= rows_kept <= m:
+            raise ValueError(f"rows_kept: expected an integer in [0, {m}], got {rows_kept!r}")
+        if risk is not None and not isinstance(risk, RiskModel):
+            raise TypeError(f"risk: expected a RiskModel or None, got {type(risk).__name__}")
+        self.rows_kept = int(rows_kept)
+        self.risk_model = risk
+        self.enabled = bool(enabled)
 
     def project(self, actions: np.ndarray) -> tuple[np.ndarray, Any]:
         """Safe commands for the members' current states and the batch record."""
@@ -188,10 +209,52 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
         return self.projector.project(actions, self._A, self._b, counts=self._count, kinds=self._kind,
                                       records="arrays")
 
+    def kept_rows(self) -> np.ndarray:
+        """The ``rows_kept`` rows nearest to binding of the last :meth:`project` call,
+        ``(N, rows_kept, 3)`` float32 (see the class docstring)."""
+        n, k = self.num_envs, self.rows_kept
+        out = np.zeros((n, k, 3), dtype=np.float32)
+        out[:, :, 2] = 1.0
+        if k == 0:
+            return out
+        m = self._A.shape[1]
+        used = np.arange(m)[None, :] < self._count[:, None]
+        norm = np.maximum(np.linalg.norm(self._A, axis=2), 1e-12)
+        margin = np.where(used, self._b / norm, np.inf)
+        order = np.argsort(margin, axis=1, kind="stable")[:, :k]
+        rows = np.take_along_axis(np.concatenate([self._A, self._b[:, :, None]], axis=2), order[:, :, None], axis=1)
+        ok = np.take_along_axis(used, order, axis=1)
+        out[ok] = rows[ok]
+        return out
+
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict]:
+        mode = None
+        if isinstance(actions, dict):
+            if set(actions) != {"mode", "command"}:
+                raise ValueError("actions: expected a dict with keys 'mode' and 'command'")
+            mode, actions = actions["mode"], actions["command"]
         a = np.asarray(actions, dtype=np.float64)
-        a_safe, rec = self.project(a)
-        obs, rewards, terminated, truncated, infos = self.env.step(a_safe)
-        infos["safety_status"] = np.asarray(rec.status)
+        if a.shape != (self.num_envs, 2) or not np.isfinite(a).all():
+            raise ValueError(f"actions: expected finite commands of shape ({self.num_envs}, 2), got {a.shape}")
+        if self.enabled:
+            a_safe, rec = self.project(a)
+            status = np.asarray(rec.status)
+        else:
+            a_safe, status = np.clip(a, -1.0, 1.0), np.zeros(self.num_envs, dtype=np.int64)
+        rows = self.kept_rows() if self.rows_kept and self.enabled else None
+        risk = None
+        if self.risk_model is not None:
+            base = self.env.unwrapped
+            pred = np.concatenate([b.predict(e, np.clip(a[i], -1.0, 1.0))
+                                   for i, (b, e) in enumerate(zip(self._builders, base.envs))])
+            risk = self.risk_model.step_probability_from(pred)
+        obs, rewards, terminated, truncated, infos = self.env.step(
+            a_safe if mode is None else {"mode": mode, "command": a_safe})
+        infos["safety_status"] = status
         infos["safety_correction"] = np.linalg.norm(a_safe - np.clip(a, -1.0, 1.0), axis=1)
+        infos["safety_a_safe"] = a_safe
+        if rows is not None:
+            infos["safety_rows"] = rows
+        if risk is not None:
+            infos["risk"] = risk
         return obs, rewards, terminated, truncated, infos

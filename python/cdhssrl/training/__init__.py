@@ -1,7 +1,9 @@
 """Training infrastructure shared by every learning method (see docs/training.md).
 
-- :mod:`.methods`: the :class:`Method` protocol and the registry (``register_method``,
-  ``get_method``); the built-in ``reference`` method.
+The agent API and the method registry live in the agents layer
+(:mod:`cdhssrl.agents`: ``Agent``, ``get_agent``, ``register_agent``); training imports
+them, never the other way round.
+
 - :mod:`.config`: :class:`TrainConfig`, the ``smoke | quick | paper`` presets, :func:`load_config`.
 - :mod:`.checkpoint`: :class:`CheckpointManager` (``last.pt``, ``best.pt``, ``manifest.json``).
 - :mod:`.logging`: :class:`CsvLogger` and a dependency-free :class:`TensorBoardWriter`.
@@ -11,20 +13,9 @@
 
 from __future__ import annotations
 
-from .checkpoint import CheckpointManager, load_checkpoint
+from .checkpoint import CheckpointManager, load_agent, load_checkpoint, save_agent
 from .config import PRESETS, TrainConfig, load_config, load_preset, resolve_device
 from .logging import CsvLogger, TensorBoardWriter
-from .methods import (
-    EpisodeTracker,
-    Method,
-    ReferenceMethod,
-    available_methods,
-    capture_rng,
-    get_method,
-    load_builtin_methods,
-    register_method,
-    restore_rng,
-)
 from .progress import ProgressBar
 from .runner import RunResult, evaluate_method, make_env_factory, train
 
@@ -32,24 +23,17 @@ __all__ = [
     "PRESETS",
     "CheckpointManager",
     "CsvLogger",
-    "EpisodeTracker",
-    "Method",
     "ProgressBar",
-    "ReferenceMethod",
     "RunResult",
     "TensorBoardWriter",
     "TrainConfig",
-    "available_methods",
-    "capture_rng",
     "evaluate_method",
-    "get_method",
-    "load_builtin_methods",
+    "load_agent",
     "load_checkpoint",
     "load_config",
     "load_preset",
     "make_env_factory",
-    "register_method",
     "resolve_device",
-    "restore_rng",
+    "save_agent",
     "train",
 ]

@@ -33,7 +33,7 @@ import torch
 
 from .._io import atomic_write_bytes, atomic_write_json
 
-__all__ = ["BEST_KEYS", "CheckpointManager", "git_commit", "load_checkpoint"]
+__all__ = ["BEST_KEYS", "CheckpointManager", "git_commit", "load_agent", "load_checkpoint", "save_agent"]
 
 FORMAT = "cdhssrl-checkpoint"
 VERSION = 1
@@ -266,3 +266,64 @@ def _json_safe(obj: Any) -> Any:
     if obj is None or isinstance(obj, (bool, int, float, str)):
         return obj
     return repr(obj)
+
+
+def save_agent(agent: Any, path: str | Path) -> Path:
+    """Writes ``agent`` (an :class:`~cdhssrl.agents.Agent` built by the runner or
+    :func:`load_agent`) as a checkpoint: method, configuration, observation signature and
+    layout, commit and state, loadable by :func:`load_agent` and ``cdhssrl eval``."""
+    from .runner import env_signature
+
+    path = Path(path)
+    probe = agent.env_factory("val")
+    try:
+        sig = env_signature(probe)
+    finally:
+        probe.close()
+    mgr = CheckpointManager(path.parent, method=agent.name, config=agent.config, signature=sig)
+    payload: dict[str, Any] = {
+        "format": FORMAT, "version": VERSION, "step": int(agent.env_steps), "method": agent.name,
+        "config": mgr._config_dict(), "config_hash": agent.config.config_hash(), "signature": sig,
+        "metrics": None, "history": [], "best": None, "state": to_saveable(dict(agent.state_dict())),
+        "runner": {}, "commit": git_commit(),
+    }
+    payload["digest"] = payload_digest(payload)
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def load_agent(path: str | Path, *, device: str = "cpu", **config_overrides: Any) -> Any:
+    """The agent of a checkpoint: its method's class built from the stored configuration
+    (``config_overrides`` on top, e.g. ``benchmark``), its state loaded.
+
+    Raises:
+        ValueError: naming the file: corrupt, or its observation signature or layout differs
+            from what the environment of its configuration produces now (another layout).
+    """
+    from ..agents import get_agent
+    from .config import load_config, resolve_device
+    from .runner import env_signature, make_env_factory
+
+    payload = load_checkpoint(path)
+    stored = dict(payload["config"] or {})
+    stored.update({k: v for k, v in config_overrides.items() if v is not None})
+    if config_overrides.get("benchmark") not in (None, "crossdomain") and config_overrides.get("task") is None:
+        stored["task"] = None  # tasks belong to crossdomain
+    stored["device"] = device
+    stored.pop("out_dir", None)
+    cfg = load_config(stored)
+    factory = make_env_factory(cfg)
+    probe = factory("val")
+    try:
+        sig = env_signature(probe)
+    finally:
+        probe.close()
+    old = payload.get("signature") or {}
+    for k in ("obs_dim", "obs_layout", "action"):
+        if k in old and old[k] != sig.get(k):
+            raise ValueError(f"{path}: checkpoint {k} {old[k]!r} does not match the environment's {sig.get(k)!r}")
+    agent = get_agent(cfg.method)(cfg, factory, resolve_device(device))
+    agent.load_state_dict(payload["state"])
+    return agent

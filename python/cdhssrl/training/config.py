@@ -81,7 +81,7 @@ class TrainConfig:
     Attributes:
         benchmark: ``crossdomain`` | ``water`` | ``dynamic_water`` | ``land``.
         task: crossdomain only: None (all three tasks in turn), a task name or ``mixed``.
-        method: a registered method (:func:`cdhssrl.training.methods.available_methods`).
+        method: a registered method (:func:`cdhssrl.agents.available_agents`).
         preset: ``smoke`` | ``quick`` | ``paper``: where the defaults below come from.
         seed: the run's seed (torch, numpy, evaluation).
         total_steps: environment steps to train for (None: the preset's).
@@ -93,7 +93,10 @@ class TrainConfig:
         log_every: environment steps between rows of ``progress.csv``.
         out_dir: the run folder (None: ``runs/<benchmark>[-<task>]/<method>/seed<seed>``).
         env: extra :class:`cdhssrl.envs.NavigationEnv` arguments (``noise_std``, ``max_steps``, ...).
-        agent: the method's hyperparameters (each method reads the keys it knows).
+        agent: the method's hyperparameters: the fields of its typed configuration
+            (``get_agent(method).config_cls``); an unknown key is an error. A preset's
+            ``agent`` section gives defaults to the methods whose configuration has those
+            keys (the CD-HSSRL family); other methods take only the keys given by the user.
     """
 
     benchmark: str = "crossdomain"
@@ -120,7 +123,7 @@ class TrainConfig:
             ValueError: naming the field, what was expected and what was given.
         """
         from ..envs.episodes import BENCHMARKS, CROSSDOMAIN_TASKS, split_ids
-        from .methods import available_methods, get_method
+        from ..agents import available_agents, get_agent
 
         _check_type("benchmark", self.benchmark, str)
         _check_type("task", self.task, str, optional=True)
@@ -143,8 +146,9 @@ class TrainConfig:
                 raise ValueError(f"task: unknown task {self.task!r}; expected one of "
                                  f"{', '.join((*CROSSDOMAIN_TASKS, 'mixed'))}")
         if self.method is None:
-            raise ValueError(f"method: required; known methods: {', '.join(available_methods())}")
-        get_method(self.method)  # ValueError listing the known names
+            raise ValueError(f"method: required; known methods: {', '.join(available_agents())}")
+        # ValueError listing the known names; then the typed configuration (unknown keys, types)
+        get_agent(self.method).config_cls.from_mapping(self.agent)
         if self.preset not in PRESETS:
             raise ValueError(f"preset: unknown preset {self.preset!r}; expected one of {', '.join(PRESETS)}")
         if self.device not in DEVICES:
@@ -308,6 +312,14 @@ def load_config(source: str | os.PathLike[str] | Mapping[str, Any] | TrainConfig
             else:
                 merged[k] = v
                 user_keys.add(k)
+    method = merged.get("method")
+    if isinstance(method, str):
+        from ..agents import available_agents, get_agent
+
+        if method in available_agents():
+            fields = set(get_agent(method).config_cls.field_names())
+            user_agent = {k for d in (file_d, over) for k in (d.get("agent") or {})}
+            agent = {k: v for k, v in agent.items() if k in fields or k in user_agent}
     merged["agent"], merged["env"] = agent, env
     _normalise_numbers(merged)
     cfg = TrainConfig(**merged)

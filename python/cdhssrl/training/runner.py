@@ -39,7 +39,7 @@ from .._io import atomic_write_json
 from .checkpoint import CheckpointManager
 from .config import TrainConfig, resolve_device
 from .logging import CsvLogger, TensorBoardWriter
-from .methods import EnvFactory, Method, get_method
+from ..agents import Agent, EnvFactory, get_agent
 from .progress import ProgressBar
 
 __all__ = ["EVAL_COLUMNS", "RunResult", "env_signature", "evaluate_method", "make_env_factory",
@@ -95,7 +95,9 @@ def env_signature(env: Any) -> dict[str, Any]:
             for k, s in a.spaces.items()) + ")"
     else:
         action = repr(a)
-    return {"obs_dim": int(np.prod(env.observation_space.shape)), "action": action}
+    base = getattr(env, "unwrapped", env)
+    layout = {k: [int(s.start), int(s.stop)] for k, s in getattr(base, "obs_layout", {}).items()}
+    return {"obs_dim": int(np.prod(env.observation_space.shape)), "action": action, "obs_layout": layout}
 
 
 def seed_everything(seed: int) -> None:
@@ -111,14 +113,14 @@ def _eval_env_kwargs(config: TrainConfig) -> dict[str, Any]:
     return {k: v for k, v in config.env.items() if k != "episodes"}
 
 
-def evaluate_method(method: Method, config: TrainConfig, *, split: str = "val", episodes: int | None = None,
+def evaluate_method(method: Agent, config: TrainConfig, *, split: str = "val", episodes: int | None = None,
                     seed: int | None = None) -> tuple[dict[str, float], list[Any]]:
-    """Runs ``method.controller()`` on the first ``episodes`` (default ``eval_episodes``)
+    """Runs the agent's deterministic policy on the first ``episodes`` (default ``eval_episodes``)
     episodes of ``split``; returns ``(compute_metrics(logs), logs)``."""
     from ..evaluation import evaluate
     from ..metrics import compute_metrics
 
-    logs = evaluate(method.controller(), config.benchmark, split=split,
+    logs = evaluate(method, config.benchmark, split=split,
                     episodes=config.eval_episodes if episodes is None else episodes,
                     seed=config.seed if seed is None else seed, dynamics=config.dynamics, task=config.task,
                     **_eval_env_kwargs(config))
@@ -171,12 +173,13 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True,
             f.unlink()
 
     env_factory = make_env_factory(config)
+    seed_everything(config.seed)
+    cls = get_agent(config.method)
+    method = cls(config, env_factory, device)
+    # after the agent: it may set the env options it needs (mode_control, planner) in config.env
     probe = env_factory("val")
     signature = env_signature(probe)
     probe.close()
-    seed_everything(config.seed)
-    cls = get_method(config.method)
-    method = cls(config, env_factory, device)
     ckpt = CheckpointManager(run_dir, method=config.method, config=config, signature=signature, command=command)
     resumed_from: int | None = None
     runner_state: dict[str, Any] = {}
@@ -238,35 +241,33 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True,
         next_log = next_multiple(step, config.log_every)
         next_eval = next_multiple(step, config.eval_every)
         next_ckpt = next_multiple(step, config.checkpoint_every)
-        stalled = 0
+        def on_step(agent: Agent, stats: Mapping[str, Any]) -> None:
+            nonlocal step, next_log, next_eval, next_ckpt
+            step = agent.env_steps
+            ep = agent.episode_stats()
+            bar.update(step, ep)
+            if step >= next_log:
+                row = {"step": step, "time": round(elapsed(), 3),
+                       "steps_per_s": round((step - (resumed_from or 0)) / max(time.monotonic() - t_start, 1e-9), 2),
+                       "ep_return": ep.get("return"), "ep_success": ep.get("success"),
+                       "ep_switch_rate": ep.get("switch_rate"), "episodes": ep.get("episodes"),
+                       **{f"train/{k}": v for k, v in _scalars(stats).items()}}
+                csv_p.log(row)
+                tb.add_scalars(step, {f"episode/{k}": v for k, v in _scalars(ep).items()}
+                               | {f"train/{k}": v for k, v in _scalars(stats).items()})
+                next_log = next_multiple(step, config.log_every)
+            metrics = None
+            if step >= next_eval:
+                metrics = do_eval(step)
+                next_eval = next_multiple(step, config.eval_every)
+            if metrics is not None or step >= next_ckpt:
+                save(step, metrics)
+                next_ckpt = next_multiple(step, config.checkpoint_every)
+
         try:
-            while method.trainable and step < total:
-                stats = method.train_step()
-                new = method.env_steps
-                stalled = stalled + 1 if new <= step else 0
-                if stalled > 100_000:
-                    raise RuntimeError(f"{config.method}: train_step made no environment step in 100000 calls")
-                step = new
-                ep = method.episode_stats()
-                bar.update(step, ep)
-                if step >= next_log:
-                    row = {"step": step, "time": round(elapsed(), 3),
-                           "steps_per_s": round((step - (resumed_from or 0)) / max(time.monotonic() - t_start, 1e-9),
-                                                2),
-                           "ep_return": ep.get("return"), "ep_success": ep.get("success"),
-                           "ep_switch_rate": ep.get("switch_rate"), "episodes": ep.get("episodes"),
-                           **{f"train/{k}": v for k, v in _scalars(stats).items() if k != "env_steps"}}
-                    csv_p.log(row)
-                    tb.add_scalars(step, {f"episode/{k}": v for k, v in _scalars(ep).items()}
-                                   | {f"train/{k}": v for k, v in _scalars(stats).items()})
-                    next_log = next_multiple(step, config.log_every)
-                metrics = None
-                if step >= next_eval:
-                    metrics = do_eval(step)
-                    next_eval = next_multiple(step, config.eval_every)
-                if metrics is not None or step >= next_ckpt:
-                    save(step, metrics)
-                    next_ckpt = next_multiple(step, config.checkpoint_every)
+            if method.trainable and step < total:
+                method.learn(total, callback=on_step)
+                step = method.env_steps
         except KeyboardInterrupt:
             if last_saved != step:
                 save(step, None)

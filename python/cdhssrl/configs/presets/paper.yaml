@@ -5,20 +5,26 @@ eval_episodes: 100
 checkpoint_every: 50000
 log_every: 5000
 agent:
-  num_envs: 8
-  gamma: 0.99
+  # CD-HSSRL (CDHSSRLConfig; docs/agents.md): the paper's learning settings (lr, 2x256,
+  # buffer 1e6, batch 256, lambda_sw 0.05, kappa 1.0, lambda_safe 1.0), with the
+  # horizon fitted to 20 Hz control (gamma 0.995 per step, 3-step returns) and
+  # vectorised collection; one SAC update per 2 env steps (a GPU affords it).
+  num_envs: 32
+  gamma: 0.995
+  n_step: 3
   lr: 3.0e-4
   batch_size: 256
   hidden_sizes: [256, 256]
-  # CD-HSSRL (cdhssrl and ablations; docs/agents.md): the paper's settings.
   buffer_size: 1000000
-  learning_starts: 1000
+  learning_starts: 10000
+  env_steps_per_update: 2
   tau: 0.005
   risk_coef: 1.0
-  correction_coef: 0.01
+  correction_coef: 1.0
   termination_threshold: 0.5
   lambda_sw: 0.05
-  hssp_batch: 128
+  warmup_steps: 200000
+  hssp_batch: 512
   hssp_epochs: 10
-  hssp_minibatch: 64
+  hssp_minibatch: 128
   hssp_ent_coef: 0.01

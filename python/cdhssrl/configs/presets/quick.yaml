@@ -1,37 +1,34 @@
-# quick: 100k environment steps, aimed at under 10 minutes per run on one core
-# (docs/agents.md, "Budgets"; measured in docs/benchmarks.md): the paper's networks and
-# learning rates, with budget concessions, each a documented knob: one SAC update every
-# 4 env steps (train_freq), a low-level decision held for 4 env steps (action_repeat),
-# options that end after at most 2 s (max_option_steps 40) so pi_H sees enough decisions
-# for PPO, 75 s training episodes (train_max_steps), and a smaller starting entropy
-# coefficient (the env's per-step rewards are ~0.01-0.05, so SB3's alpha 1.0 would drown
-# them for the whole run).
-total_steps: 100000
-eval_every: 25000
-eval_episodes: 6
-checkpoint_every: 10000
-log_every: 1000
+# quick: a run of at most 20 minutes on one core of the 2-core CPU machine (two seeds in
+# parallel), measured in docs/benchmarks.md. The paper's learning rates; 2x128 networks
+# and batch 128 (the SAC update is the cost on a CPU: docs/benchmarks.md); 16
+# environments stepped in one native call with batched inference, projection and risk;
+# one SAC update per 16 env steps; a 0.995 per-step discount (a 10 s horizon at 20 Hz)
+# with 3-step returns; 75 s training episodes of which half start at a random point of
+# the plan; options from the rule-based switch for the first 100k env steps (warm-up).
+total_steps: 300000
+eval_every: 50000
+eval_episodes: 10
+checkpoint_every: 25000
+log_every: 2000
 agent:
-  num_envs: 4
-  gamma: 0.99
-  lr: 3.0e-4
-  batch_size: 256
-  hidden_sizes: [256, 256]
-  # CD-HSSRL (cdhssrl and ablations; docs/agents.md). One environment (num_envs is
-  # ignored: off-policy SAC); the buffer holds the whole run.
-  buffer_size: 100000
-  learning_starts: 1000
-  train_freq: 4
-  action_repeat: 4
+  num_envs: 16
   train_max_steps: 1500
-  init_alpha: 0.05
-  tau: 0.005
+  random_start: 0.5
+  gamma: 0.995
+  n_step: 3
+  lr: 3.0e-4
+  batch_size: 128
+  hidden_sizes: [128, 128]
+  buffer_size: 300000
+  learning_starts: 5000
+  env_steps_per_update: 16
+  rows_kept: 4
+  init_alpha: 0.1
   risk_coef: 1.0
-  correction_coef: 0.01
+  correction_coef: 1.0
   termination_threshold: 0.5
-  max_option_steps: 40
   lambda_sw: 0.05
-  hssp_batch: 64
-  hssp_epochs: 10
-  hssp_minibatch: 32
-  hssp_ent_coef: 0.01
+  warmup_steps: 100000
+  hssp_batch: 256
+  hssp_epochs: 4
+  hssp_minibatch: 64

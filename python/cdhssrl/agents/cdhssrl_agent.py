@@ -1,0 +1,567 @@
+"""CD-HSSRL (paper Algorithm 1) on the agent API, vectorised, and its ablations.
+
+Collection: ``num_envs`` environments step in one native call
+(:func:`cdhssrl.envs.make_vec`), wrapped by :class:`~cdhssrl.safety.SafetyProjectionVec`
+(rows and projection of all members in one call each; the executed commands, the rows
+nearest to binding and the raw command's per-step risk come back in ``infos``). Per
+vector step:
+
+1. options: each member keeps its option ``o`` or (at a termination, :mod:`.options`)
+   ``pi_H`` picks one (sampled; the evaluation policy takes the argmax); during the first
+   ``warmup_steps`` env steps the options come from the rule-based switch (the mode that
+   suits ``info["domain"]``) while ``pi_L`` learns every mode (a documented departure from
+   Algorithm 1; ``warmup_steps=0`` is the joint-from-the-start version);
+2. ``a_raw ~ pi_L(.|s, o)`` for all members in one forward pass (uniform during the first
+   ``learning_starts`` env steps);
+3. execute ``{"mode": o, "command": Proj(a_raw)}``; the low-level reward is
+   ``r_L = reward_scale (r - risk_coef P(s, a_raw))`` (Eq. 19);
+4. ``n_step``-step transitions per member (discount ``gamma^k``) go to one replay buffer,
+   with the executed action ``a_safe`` (what the critic learns from), the option
+   one-hots and the ``rows_kept`` rows nearest to binding at ``s``;
+5. SAC updates, one per ``env_steps_per_update`` env steps once ``learning_starts`` env
+   steps are done; with ``project_actor`` the actor is scored on the projected action,
+   ``Q(s, o, Proj_s(pi(s, o))) - correction_coef |pi - Proj_s(pi)|^2``, through the exact
+   differentiable projection (:func:`cdhssrl.safety.project_torch`) of the stored rows, so
+   a raw command that the projection cancels earns nothing (without it the actor
+   maximises ``Q`` at actions that never ran and pushes into constraints: deadlocks);
+6. option transitions of all members feed PPO (``pi_H``, with the switching regulariser
+   L_sw) whenever ``hssp_batch`` are stored.
+
+Ablations are flags on this one code path (:data:`ABLATIONS`), each registered as its own
+method: ``a1_no_planner`` (greedy local planner), ``a2_flat`` (no HSSP: one SAC policy,
+the environment's rule-based mode switch), ``a3_no_projection``, ``a4_no_risk``,
+``a5_no_switch_reg``. See docs/agents.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import deque
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from ..rl import ReplayBuffer, SACLearner, make_generator
+from .base import Agent, AgentConfig, EpisodeTracker, capture_rng, in_range, positive, restore_rng
+from .hssp import HSSP, OptionTransition
+from .options import N_OPTIONS, OPTION_NAMES, OptionTracker, check_threshold
+from .registry import register_agent
+
+__all__ = ["ABLATIONS", "CDHSSRL", "CDHSSRLConfig", "METHOD_CLASSES"]
+
+
+@dataclasses.dataclass
+class CDHSSRLConfig(AgentConfig):
+    """Hyperparameters of CD-HSSRL and its ablations (docs/agents.md has the reasons)."""
+
+    # collection
+    num_envs: int = 16
+    env_threads: int = 1
+    train_max_steps: int | None = 1500
+    random_start: float = 0.5
+    # horizon and returns
+    gamma: float = 0.995
+    n_step: int = 3
+    reward_scale: float = 1.0
+    # SCCC (SAC)
+    lr: float = 3e-4
+    batch_size: int = 256
+    hidden_sizes: tuple[int, ...] = (256, 256)
+    buffer_size: int = 1_000_000
+    learning_starts: int = 5000
+    env_steps_per_update: int = 8
+    tau: float = 0.005
+    init_alpha: float = 0.1
+    # safety
+    risk_coef: float = 1.0
+    risk_tau: float = 0.5
+    lambda_safe: float = 1.0
+    project_actor: bool = True
+    correction_coef: float = 1.0
+    rows_kept: int = 8
+    deadlock_steps: int | None = 40
+    deadlock_correction: float = 0.3
+    # HSSP (PPO on options)
+    termination_threshold: float = 0.5
+    max_option_steps: int | None = None
+    lambda_sw: float = 0.05
+    warmup_steps: int = 0
+    hssp_batch: int = 128
+    hssp_epochs: int = 10
+    hssp_minibatch: int = 64
+    hssp_lr: float = 3e-4
+    hssp_clip: float = 0.2
+    hssp_ent_coef: float = 0.01
+    hssp_vf_coef: float = 0.5
+    hssp_max_grad_norm: float = 0.5
+    hssp_hidden_sizes: tuple[int, ...] | None = None
+    collapse_fraction: float = 0.95
+    usage_window: int = 500
+    # runtime
+    torch_threads: int = 1
+
+    def check(self) -> None:
+        w = "agent"
+        for k in ("num_envs", "env_threads", "n_step", "batch_size", "buffer_size", "env_steps_per_update",
+                  "hssp_batch", "hssp_epochs", "hssp_minibatch", "usage_window", "torch_threads"):
+            if getattr(self, k) < 1:
+                raise ValueError(f"{w}.{k}: expected an integer >= 1, got {getattr(self, k)!r}")
+        for k in ("learning_starts", "warmup_steps", "rows_kept"):
+            if getattr(self, k) < 0:
+                raise ValueError(f"{w}.{k}: expected an integer >= 0, got {getattr(self, k)!r}")
+        for k in ("train_max_steps", "max_option_steps", "deadlock_steps"):
+            v = getattr(self, k)
+            if v is not None and v < 1:
+                raise ValueError(f"{w}.{k}: expected null or an integer >= 1, got {v!r}")
+        positive(w, lr=self.lr, tau=self.tau, init_alpha=self.init_alpha, risk_tau=self.risk_tau,
+                 lambda_safe=self.lambda_safe, hssp_lr=self.hssp_lr, hssp_clip=self.hssp_clip,
+                 hssp_max_grad_norm=self.hssp_max_grad_norm, reward_scale=self.reward_scale)
+        for k in ("risk_coef", "correction_coef", "lambda_sw", "hssp_ent_coef", "hssp_vf_coef",
+                  "deadlock_correction"):
+            if getattr(self, k) < 0:
+                raise ValueError(f"{w}.{k}: expected a value >= 0, got {getattr(self, k)!r}")
+        for k in ("gamma", "random_start", "collapse_fraction", "tau"):
+            in_range(w, k, getattr(self, k), 0.0, 1.0)
+        check_threshold(self.termination_threshold)
+        for k in ("hidden_sizes", "hssp_hidden_sizes"):
+            v = getattr(self, k)
+            if v is not None and (not v or any(h < 1 for h in v)):
+                raise ValueError(f"{w}.{k}: expected a non-empty list of positive integers, got {v!r}")
+        if self.hssp_minibatch > self.hssp_batch:
+            raise ValueError(f"{w}.hssp_minibatch: {self.hssp_minibatch} exceeds hssp_batch {self.hssp_batch}")
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"{w}.batch_size: {self.batch_size} exceeds buffer_size {self.buffer_size}")
+        if self.rows_kept > 33:
+            raise ValueError(f"{w}.rows_kept: at most the 33 rows a state can produce, got {self.rows_kept}")
+
+
+#: Ablation name -> settings that define it (flags and config overrides).
+ABLATIONS: dict[str, dict[str, Any]] = {
+    "cdhssrl": {},
+    "a1_no_planner": {"planner": "greedy"},
+    "a2_flat": {"hierarchical": False},
+    "a3_no_projection": {"projection": False},
+    "a4_no_risk": {"risk_coef": 0.0},
+    "a5_no_switch_reg": {"lambda_sw": 0.0},
+}
+_FLAG_DEFAULTS = {"planner": "dstar", "hierarchical": True, "projection": True}
+_SAC_KEYS = ("critic_loss", "actor_loss", "alpha", "q", "entropy")
+_HSSP_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction", "extra_loss")
+
+
+def _field(infos: Mapping[str, Any], key: str, n: int, default: float = 0.0) -> np.ndarray:
+    v = infos.get(key)
+    return np.full(n, default) if v is None else np.asarray(v)
+
+
+class CDHSSRL(Agent):
+    """CD-HSSRL and, through :data:`ABLATIONS`, its ablations (see the module docstring)."""
+
+    config_cls = CDHSSRLConfig
+    ablation: ClassVar[str] = "cdhssrl"
+
+    def __init__(self, config: Any, env_factory: Any, device: torch.device) -> None:
+        super().__init__(config, env_factory, device)
+        abl = ABLATIONS[self.ablation]
+        self.flags = {k: abl.get(k, v) for k, v in _FLAG_DEFAULTS.items()}
+        over = {k: v for k, v in abl.items() if k not in _FLAG_DEFAULTS}
+        self.hp = hp = dataclasses.replace(self.hp, **over)
+        self.hierarchical = bool(self.flags["hierarchical"])
+        needs = {"mode_control": "agent" if self.hierarchical else "auto"}
+        if self.flags["planner"] != "dstar":
+            needs["planner"] = self.flags["planner"]
+        for k, v in needs.items():
+            if k in config.env and config.env[k] != v:
+                raise ValueError(f"env.{k}: {config.method} needs {v!r}, got {config.env[k]!r}")
+        if self.flags["planner"] == "dstar" and config.env.get("planner", "dstar") != "dstar":
+            raise ValueError(f"env.planner: {config.method} uses the CD-GRP planner ('dstar'), got "
+                             f"{config.env['planner']!r}")
+        config.env.update(needs)
+        torch.set_num_threads(int(hp.torch_threads))
+        self.seed = seed = int(config.seed)
+        self.n = n = int(hp.num_envs)
+        self._venv: Any = None  # built at the first train_step (evaluation-only agents never need it)
+        probe = env_factory("val")
+        obs_dim = int(probe.observation_space.shape[0])
+        probe.close()
+        self.obs_dim = obs_dim
+        hidden = tuple(hp.hidden_sizes)
+        self.sac = SACLearner(obs_dim, 2, hidden=hidden, lr=hp.lr, tau=hp.tau, init_alpha=hp.init_alpha,
+                              cond_dim=N_OPTIONS if self.hierarchical else 0, device=device, seed=seed)
+        k = int(hp.rows_kept) if self.flags["projection"] and hp.project_actor else 0
+        self.rows_kept = k
+        extras: dict[str, Any] = {}
+        if self.hierarchical:
+            extras |= {"cond": N_OPTIONS, "next_cond": N_OPTIONS}
+        if k:
+            extras["rows"] = (k, 3)
+        self.buffer = ReplayBuffer(int(hp.buffer_size), obs_dim, 2, device=self.sac.device, seed=seed + 11,
+                                   extras=extras, gamma=hp.gamma)
+        self.rng = np.random.default_rng([seed, 5])
+        self.hssp: HSSP | None = None
+        if self.hierarchical:
+            hh = tuple(hp.hssp_hidden_sizes or hidden)
+            self.hssp = HSSP(obs_dim, hidden=hh, lr=hp.hssp_lr, clip=hp.hssp_clip, epochs=hp.hssp_epochs,
+                             minibatch=hp.hssp_minibatch, batch=hp.hssp_batch, gamma=hp.gamma, gae_lambda=0.0,
+                             ent_coef=hp.hssp_ent_coef, vf_coef=hp.hssp_vf_coef,
+                             max_grad_norm=hp.hssp_max_grad_norm, lambda_sw=hp.lambda_sw,
+                             collapse_fraction=hp.collapse_fraction, usage_window=hp.usage_window, device=device,
+                             generator=make_generator(seed + 3), rng=np.random.default_rng([seed, 7]))
+        self.tracker = EpisodeTracker()
+        self.options = OptionTracker(hp.termination_threshold, hp.max_option_steps, n=n,
+                                     deadlock_steps=hp.deadlock_steps if self.flags["projection"] else None)
+        self._eye = np.eye(N_OPTIONS, dtype=np.float32)
+        self._steps = 0
+        self._updates_done = 0
+        self._obs: np.ndarray | None = None
+        self._option = np.zeros(n, dtype=np.int64)
+        self._cur: list[OptionTransition | None] = [None] * n
+        self._hist: deque[dict[str, Any]] = deque()
+        self._sac_stats = {k: math.nan for k in _SAC_KEYS}
+        self._hssp_stats = {k: math.nan for k in _HSSP_KEYS}
+        w = 2000
+        self._switch_w: deque[float] = deque(maxlen=w)
+        self._risk_w: deque[float] = deque(maxlen=w)
+        self._corr_w: deque[float] = deque(maxlen=w)
+        self._deadlocks = 0
+        self._t_mark, self._s_mark, self._sps = time.monotonic(), 0, math.nan
+        if k:
+            lo, hi = torch.full((2,), -1.0, device=self.sac.device), torch.full((2,), 1.0, device=self.sac.device)
+            self._box = (lo, hi)
+
+    # ------------------------------------------------------------------ environments
+    @property
+    def venv(self) -> Any:
+        """The training vector environment (built on first use)."""
+        if self._venv is None:
+            self._venv = self._make_train_env()
+        return self._venv
+
+    def _env_kwargs(self) -> dict[str, Any]:
+        c = self.config
+        return {"task": c.task, "dynamics": c.dynamics, **c.env}
+
+    def _make_train_env(self) -> Any:
+        from ..envs import make_vec
+        from ..safety import RiskModel, SafetyProjectionVec
+
+        hp = self.hp
+        kw = self._env_kwargs()
+        if hp.train_max_steps is not None:  # the shorter of the two limits
+            kw["max_steps"] = min(int(hp.train_max_steps), int(kw.get("max_steps") or hp.train_max_steps))
+        kw.setdefault("random_start", float(hp.random_start))
+        venv = make_vec(self.config.benchmark, self.n, threads=int(hp.env_threads), split="train", **kw)
+        risk = RiskModel(tau=hp.risk_tau) if hp.risk_coef > 0 else None
+        rows = int(hp.rows_kept) if self.flags["projection"] and hp.project_actor else 0
+        return SafetyProjectionVec(venv, lambda_safe=hp.lambda_safe, rows_kept=rows, risk=risk,
+                                   enabled=bool(self.flags["projection"]))
+
+    def wrap_env(self, env: Any) -> Any:
+        """Evaluation acts through the same safety projection (unless A3)."""
+        if not self.flags["projection"]:
+            return env
+        from ..safety import SafetyProjection
+
+        return SafetyProjection(env, lambda_safe=self.hp.lambda_safe)
+
+    # ------------------------------------------------------------------ options
+    def _rule_options(self, domain: np.ndarray) -> np.ndarray:
+        return np.asarray(domain, dtype=np.int64)  # the mode codes equal the domain codes
+
+    def _start_options(self, idx: list[int], obs: np.ndarray, domain: np.ndarray,
+                       prev: list[np.ndarray | None]) -> None:
+        """New options for members ``idx`` at ``obs[idx]``."""
+        assert self.hssp is not None
+        if not idx:
+            return
+        o_b = obs[idx]
+        probs = self.hssp.probs_batch(o_b)
+        values = self.hssp.values_batch(o_b)
+        warm = self._steps < self.hp.warmup_steps
+        rule = self._rule_options(domain[idx]) if warm else None
+        for j, i in enumerate(idx):
+            if warm:
+                o = int(rule[j])
+                logp = math.log(max(float(probs[j, o]), 1e-12))
+                self.hssp.usage.append(o)
+            else:
+                o, logp = self.hssp.select(o_b[j], probs[j])
+            self._cur[i] = OptionTransition(o_b[j].copy(), o, logp, float(values[j]), prev[j], self.hp.gamma)
+            self._option[i] = o
+
+    # ------------------------------------------------------------------ training
+    def _reset(self) -> None:
+        obs, infos = self.venv.reset(seed=self.seed + 1000 * int(self.tracker.total))
+        self._obs = obs
+        self._hist.clear()
+        if self.hssp is not None:
+            dom = _field(infos, "domain", self.n).astype(np.int64)
+            for i in range(self.n):
+                self.options.reset(i, {"domain": dom[i], "waypoint_index": _field(infos, "waypoint_index", self.n)[i],
+                                       "plan_version": 0})
+            self._start_options(list(range(self.n)), obs, dom, [None] * self.n)
+
+    def _store(self, obs: np.ndarray, a_safe: np.ndarray, r_low: np.ndarray, cond: np.ndarray | None,
+               rows: np.ndarray | None, real_next: np.ndarray, term: np.ndarray, done: np.ndarray,
+               next_cond: np.ndarray | None) -> None:
+        """n-step transitions of all members, in one buffer write per vector step.
+
+        ``self._hist`` holds the last (up to) ``n_step`` steps of every member; an entry is
+        emitted when it has ``n_step`` rewards after it, or when its member's episode ends
+        (then every entry still pending, each with the rewards up to the end)."""
+        hist, n_step, g = self._hist, int(self.hp.n_step), float(self.hp.gamma)
+        hist.append({"obs": obs, "a": a_safe, "r": r_low.astype(np.float64), "cond": cond, "rows": rows,
+                     "alive": np.ones(self.n, dtype=bool)})
+        L = len(hist)
+        r = np.stack([h["r"] for h in hist])  # (L, N)
+        alive = np.stack([h["alive"] for h in hist])
+        ret = np.zeros_like(r)
+        acc = np.zeros(self.n)
+        for j in range(L - 1, -1, -1):  # ret[j] = sum_{m >= j} g^(m - j) r[m]
+            acc = r[j] + g * acc
+            ret[j] = acc
+        emit = alive & done[None, :]
+        if L == n_step:
+            emit[0] |= alive[0]
+        js, ids = np.nonzero(emit)
+        if js.size == 0:
+            if L == n_step:
+                hist.popleft()
+            return
+        ex: dict[str, Any] = {}
+        if self.hierarchical:
+            ex["cond"] = np.stack([hist[j]["cond"][i] for j, i in zip(js, ids)])
+            ex["next_cond"] = next_cond[ids]
+        if self.rows_kept:
+            ex["rows"] = np.stack([hist[j]["rows"][i] for j, i in zip(js, ids)])
+        self.buffer.add(np.stack([hist[j]["obs"][i] for j, i in zip(js, ids)]),
+                        np.stack([hist[j]["a"][i] for j, i in zip(js, ids)]),
+                        ret[js, ids], real_next[ids], (term[ids] & done[ids]).astype(np.float32), extras=ex,
+                        discount=np.power(g, (L - js)).astype(np.float32))
+        for j, i in zip(js, ids):
+            hist[j]["alive"][i] = False
+        if L == n_step:
+            hist.popleft()
+
+    def train_step(self) -> dict[str, float]:
+        if self._obs is None:
+            self._reset()
+        hp, n = self.hp, self.n
+        obs = self._obs
+        assert obs is not None
+        cond_np = self._eye[self._option] if self.hierarchical else None
+        if self._steps < hp.learning_starts:
+            a_raw = self.rng.uniform(-1.0, 1.0, (n, 2))
+        else:
+            cond = None if cond_np is None else torch.as_tensor(cond_np, device=self.sac.device)
+            a_raw = self.sac.act(obs, cond=cond).astype(np.float64)
+        action: Any = {"mode": self._option.copy(), "command": a_raw} if self.hierarchical else a_raw
+        next_obs, rew, term, trunc, infos = self.venv.step(action)
+        self._steps += n
+        a_safe = np.asarray(infos.get("safety_a_safe", np.clip(a_raw, -1.0, 1.0)), dtype=np.float32)
+        risk = _field(infos, "risk", n)
+        corr = _field(infos, "safety_correction", n)
+        rows = infos.get("safety_rows")
+        r_low = hp.reward_scale * (np.asarray(rew, dtype=np.float64) - hp.risk_coef * risk)
+        done = np.asarray(term) | np.asarray(trunc)
+        real_next = next_obs
+        if done.any():
+            real_next = next_obs.copy()
+            for i in np.flatnonzero(done):
+                real_next[i] = infos["final_obs"][i]
+        # options
+        next_cond = None
+        if self.hssp is not None:
+            finals = infos.get("final_info", {})
+            dom = np.where(done, _field(finals, "domain", n), _field(infos, "domain", n)).astype(np.int64)
+            wp = np.where(done, _field(finals, "waypoint_index", n), _field(infos, "waypoint_index", n))
+            pv = np.where(done, _field(finals, "plan_version", n), _field(infos, "plan_version", n))
+            warm = self._steps < hp.warmup_steps
+            probs = None if warm else self.hssp.probs_batch(real_next)
+            reasons = self.options.step(dom, wp, pv, probs, self._option, corr > hp.deadlock_correction)
+            if warm:  # the rule: an option ends when the domain asks for another mode
+                rule = self._rule_options(dom)
+                reasons = [r if r is not None or rule[i] == self._option[i] else "rule" for i, r in enumerate(reasons)]
+            old = self._option.copy()
+            ended = [i for i in range(n) if not done[i] and reasons[i] is not None]
+            self._deadlocks += sum(1 for i in ended if reasons[i] == "deadlock")
+            for i in range(n):
+                cur = self._cur[i]
+                assert cur is not None
+                cur.add(float(rew[i]))
+                if done[i] or reasons[i] is not None:
+                    if self.hssp.finish(cur, real_next[i], bool(term[i]), bool(trunc[i]) and not bool(term[i])):
+                        if not warm or hp.warmup_steps == 0:
+                            out = self.hssp.update()
+                            self._hssp_stats = {k: out.get(f"hssp_{k}", math.nan) for k in _HSSP_KEYS}
+                            self.hssp.check_collapse(self._steps)
+                        else:
+                            self.hssp.done_transitions = []  # rule options are not pi_H's: no PPO on them
+            self._start_options(ended, next_obs, dom, [self._cur[i].obs for i in ended])
+            self._switch_w.extend((self._option != old)[~done].astype(float).tolist())
+            next_cond = self._eye[self._option]
+        else:
+            self._switch_w.extend(np.asarray(infos.get("switched", np.zeros(n)), dtype=float)[~done].tolist())
+        # store transitions (n-step, all members in one write)
+        self._store(obs, a_safe, r_low, cond_np, None if rows is None else np.asarray(rows), real_next,
+                    np.asarray(term, dtype=bool), done, next_cond)
+        # episode ends (the vector env already reset them): new options at the reset obs
+        if done.any():
+            finals = infos["final_info"]
+            for i in np.flatnonzero(done):
+                self.tracker.add_info({"episode_log": finals["episode_log"][i]})
+            if self.hssp is not None:
+                idx = [int(i) for i in np.flatnonzero(done)]
+                dom_new = _field(infos, "domain", n).astype(np.int64)
+                for i in idx:
+                    self.options.reset(i, {"domain": dom_new[i], "waypoint_index": infos["waypoint_index"][i],
+                                           "plan_version": 0})
+                self._start_options(idx, next_obs, dom_new, [None] * len(idx))
+        self._risk_w.extend(risk.tolist())
+        self._corr_w.extend(corr.tolist())
+        self._obs = next_obs
+        # SAC updates
+        if self._steps >= hp.learning_starts and len(self.buffer) >= hp.batch_size:
+            due = (self._steps - hp.learning_starts) // hp.env_steps_per_update - self._updates_done
+            for _ in range(max(int(due), 0)):
+                want = (self._updates_done + 1) % 50 == 0
+                s = self._update(stats=want)
+                self._updates_done += 1
+                if want:
+                    self._sac_stats = {k: float(s[k]) for k in _SAC_KEYS}
+        return self._stats()
+
+    def _update(self, stats: bool) -> dict[str, torch.Tensor]:
+        b = self.buffer.sample(self.hp.batch_size)
+        cond = b.extras.get("cond")
+        ncond = b.extras.get("next_cond")
+        transform = None
+        if self.rows_kept:
+            from ..safety import project_torch
+
+            rows = b.extras["rows"]
+            A, bb = rows[..., :2], rows[..., 2]
+            lo, hi = self._box
+            coef = self.hp.correction_coef
+
+            def transform(a_pi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+                a_exec = project_torch(a_pi, A, bb, lo=lo, hi=hi, fallback=(0.0, 0.0))
+                return a_exec, coef * (a_pi - a_exec).pow(2).sum(-1)
+
+        return self.sac.update(b, cond, ncond, stats=stats, actor_transform=transform)
+
+    def _stats(self) -> dict[str, float]:
+        if self._steps - self._s_mark >= 2000:
+            now = time.monotonic()
+            self._sps = (self._steps - self._s_mark) / max(now - self._t_mark, 1e-9)
+            self._t_mark, self._s_mark = now, self._steps
+        nan = math.nan
+        out: dict[str, float] = {"steps_per_s": self._sps, "sac_updates": float(self._updates_done)}
+        out |= {f"sac_{k}": v for k, v in self._sac_stats.items()}
+        out |= {f"hssp_{k}": v for k, v in self._hssp_stats.items()}
+        sw = self._switch_w
+        out["switch_rate"] = sum(sw) / len(sw) if sw else nan
+        if self.hssp is not None:
+            d = self.hssp.durations
+            out["option_duration"] = sum(d) / len(d) if d else nan
+            u = self.hssp.usage_fractions()
+        else:
+            out["option_duration"] = nan
+            u = np.full(N_OPTIONS, nan)
+        for i, name in enumerate(OPTION_NAMES):
+            out[f"usage_{name}"] = float(u[i])
+        out["risk"] = sum(self._risk_w) / len(self._risk_w) if self._risk_w else nan
+        out["correction"] = sum(self._corr_w) / len(self._corr_w) if self._corr_w else nan
+        out["deadlocks"] = float(self._deadlocks)
+        return out
+
+    @property
+    def env_steps(self) -> int:
+        return self._steps
+
+    # ------------------------------------------------------------------ acting
+    def predict(self, obs: np.ndarray, info: Mapping[str, Any] | None = None, state: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:
+        """One environment's action; ``state`` carries the option in force and its
+        termination tracker (None at an episode's first step). ``info``: the env's last
+        info (its reset info at the first step); with the safety projection wrapped in,
+        ``info["safety"]["correction"]`` feeds the deadlock rule."""
+        info = info or {}
+        o = np.asarray(obs, dtype=np.float32)
+        if o.shape != (self.obs_dim,):
+            raise ValueError(f"obs: expected shape ({self.obs_dim},), got {o.shape}")
+        if not self.hierarchical:
+            return self.sac.act(o, deterministic=deterministic).astype(np.float32), None
+        assert self.hssp is not None
+        probs = self.hssp.probs_batch(o[None])
+        if state is None:
+            tracker = OptionTracker(self.hp.termination_threshold, self.hp.max_option_steps, n=1,
+                                    deadlock_steps=self.hp.deadlock_steps if self.flags["projection"] else None)
+            tracker.reset(0, {"domain": info.get("domain", 0), "waypoint_index": info.get("waypoint_index", 0),
+                              "plan_version": info.get("plan_version", 0)})
+            option = int(np.argmax(probs[0])) if deterministic else int(self.hssp.rng.choice(3, p=probs[0]))
+        else:
+            tracker, option = state
+            corr = float((info.get("safety") or {}).get("correction", 0.0))
+            reason = tracker.step([info.get("domain", 0)], [info.get("waypoint_index", 0)],
+                                  [info.get("plan_version", 0)], probs, np.array([option]),
+                                  np.array([corr > self.hp.deadlock_correction]))[0]
+            if reason is not None:
+                option = int(np.argmax(probs[0])) if deterministic else int(self.hssp.rng.choice(3, p=probs[0]))
+        cond = torch.as_tensor(self._eye[option], device=self.sac.device)
+        cmd = self.sac.act(o, deterministic=deterministic, cond=cond).astype(np.float32)
+        return {"mode": option, "command": cmd}, (tracker, option)
+
+    # ------------------------------------------------------------------ state
+    def _generators(self) -> dict[str, np.random.Generator]:
+        g = {"method": self.rng, "replay": self.buffer.rng}
+        if self.hssp is not None:
+            g["hssp"] = self.hssp.rng
+        return g
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"ablation": self.ablation, "env_steps": self._steps, "updates": self._updates_done,
+                "sac": self.sac.state_dict(), "hssp": None if self.hssp is None else self.hssp.state_dict(),
+                "tracker": self.tracker.state_dict(), "rng": capture_rng(self._generators())}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        if state.get("ablation") != self.ablation:
+            raise ValueError(f"checkpoint: holds {state.get('ablation')!r}, this method is {self.ablation!r}")
+        dev = self.sac.device
+        self.sac.load_state_dict(_to_device(state["sac"], dev))
+        if self.hssp is not None:
+            self.hssp.load_state_dict(_to_device(state["hssp"], dev))
+        self.tracker.load_state_dict(state["tracker"])
+        restore_rng(state["rng"], self._generators())
+        self._steps = int(state["env_steps"])
+        self._updates_done = int(state["updates"])
+        self._obs = None  # the episodes in progress restart from fresh resets
+
+    def close(self) -> None:
+        if self._venv is not None:
+            self._venv.close()
+
+
+def _to_device(state: Any, device: torch.device) -> Any:
+    if isinstance(state, torch.Tensor):
+        return state if state.device == device or state.dtype == torch.uint8 else state.to(device)
+    if isinstance(state, dict):
+        return {k: _to_device(v, device) for k, v in state.items()}
+    if isinstance(state, list):
+        return [_to_device(v, device) for v in state]
+    return state
+
+
+def _make(name: str) -> type[CDHSSRL]:
+    if name == "cdhssrl":
+        return CDHSSRL
+    return type(f"CDHSSRL_{name}", (CDHSSRL,), {"ablation": name, "__doc__": f"CD-HSSRL ablation {name}."})
+
+
+METHOD_CLASSES: dict[str, type[CDHSSRL]] = {}
+for _name in ABLATIONS:
+    METHOD_CLASSES[_name] = register_agent(_name, _make(_name), overwrite=True)  # type: ignore[assignment]
