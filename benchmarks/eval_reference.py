@@ -13,6 +13,7 @@ Examples:
     python benchmarks/eval_reference.py                       # 4 benchmarks x 100 test episodes, ode
     python benchmarks/eval_reference.py --benchmarks water --episodes 10 --dynamics planar
     python benchmarks/eval_reference.py --benchmarks land --split all   # the 50 BARN worlds
+    python benchmarks/eval_reference.py --benchmarks crossdomain --world sandisland --task water_to_land
 
 The land (BARN) benchmark's test split holds 5 worlds; ``--episodes`` is capped at the
 split's size (the table's ``n`` says how many ran).
@@ -60,6 +61,9 @@ def _json_safe(v):
     return v
 
 
+_WORLD_KW: dict = {}
+
+
 def _failure_causes(bench: str, logs: list) -> list[dict]:
     """Where each failed episode ended: the terrain under the robot and its mode.
 
@@ -83,12 +87,20 @@ def _failure_causes(bench: str, logs: list) -> list[dict]:
                     "slope_deg": round(float(np.degrees(t.slope[iy, ix])), 1),
                     "depth_m": round(float(t.depth[iy, ix]), 3),
                     "domain": ("water", "transition", "land")[int(g.domains[-1])],
-                    "mode": ("water", "transition", "land")[int(g.modes[-1])] if g.steps else None})
+                    "mode": ("water", "transition", "land")[int(g.modes[-1])] if g.steps else None,
+                    "goal_distance_m": round(float(np.hypot(*(g.positions[-1] - g.goal))), 2),
+                    "steps": int(g.steps), "time_limit_steps": g.extra.get("time_limit_steps"),
+                    "plan_length_m": None if g.optimal_length is None else round(float(g.optimal_length), 1)})
     return out
 
 
 def _world_options(bench: str) -> WorldOptions:
-    return WorldOptions(bench, None, "procedural", tuple(DEFAULT_SIZE[bench] or (0, 0)), 0.5, None, 3, (0.3, 1.0))
+    if _WORLD_KW.get("world", "procedural") != "procedural":
+        from cdhssrl.envs import NavigationEnv
+
+        return NavigationEnv(bench, dynamics="planar", **_WORLD_KW)._world_opts
+    return WorldOptions(bench, _WORLD_KW.get("task"), "procedural", tuple(DEFAULT_SIZE[bench] or (0, 0)), 0.5, None,
+                        3, (0.3, 1.0))
 
 
 def _figures(bench: str, logs: list, stem: Path, n: int) -> list[str]:
@@ -133,6 +145,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mode-control", default="auto", choices=("auto", "agent"))
     ap.add_argument("--mode-rule", default="domain", choices=("domain", "depth"),
                     help="the controller's own mode rule with --mode-control agent")
+    ap.add_argument("--world", default="procedural",
+                    help="procedural, sandisland (crossdomain), a BARN .npz / .world path (land)")
+    ap.add_argument("--task", default=None, help="crossdomain task (water_to_land, land_to_water, multi_transition)")
+    ap.add_argument("--time-limit", default=None, choices=("plan", "fixed"),
+                    help="time-limit rule (default: the environment's: plan on real maps, fixed otherwise)")
     ap.add_argument("--out", default="out/bench/reference.json")
     ap.add_argument("--figures", type=int, default=4, help="episodes drawn per benchmark")
     ap.add_argument("--no-figures", action="store_true")
@@ -145,6 +162,13 @@ def main(argv: list[str] | None = None) -> int:
     stem = out.with_suffix("")
     params = ReferenceParams(mode_rule=args.mode_rule)
     env_kwargs = dict(current_speed=args.current_speed, noise_std=args.noise_std, mode_control=args.mode_control)
+    if args.world != "procedural":
+        _WORLD_KW["world"] = args.world
+    if args.task is not None:
+        _WORLD_KW["task"] = args.task
+    if args.time_limit is not None:
+        _WORLD_KW["time_limit"] = args.time_limit
+    env_kwargs.update(_WORLD_KW)
     report: dict = {
         "command": " ".join([os.path.basename(sys.executable), *sys.argv]),
         "config": {**vars(args), "controller": {k: _json_safe(v) for k, v in vars(params).items()}},
@@ -154,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     rows = []
     for bench in args.benchmarks:
-        n = min(args.episodes, len(episode_ids(bench, args.split)))
+        n = min(args.episodes, len(episode_ids(bench, args.split, world=_WORLD_KW.get("world"))))
         t0 = time.perf_counter()
         logs = evaluate(lambda: ReferenceController(params), bench, split=args.split, episodes=n, seed=args.seed,
                         dynamics=args.dynamics, **env_kwargs)
@@ -178,7 +202,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((bench, n, m, terms, wall, per_task, by_cause))
         print(f"{bench}: {n} episodes in {wall:.0f} s ({wall / n:.2f} s each): {dict(terms)}", file=sys.stderr)
 
-    print(f"\nReference controller, {args.dynamics} backend, {args.split} split, seed {args.seed}, "
+    print(f"\nReference controller, {args.dynamics} backend, {args.split} split, seed {args.seed}, world {args.world}, "
+          f"task {args.task or 'mixed'}, time limit {args.time_limit or 'default'}, "
           f"current {args.current_speed} m/s, noise {args.noise_std}, mode_control={args.mode_control}"
           + (f" (rule {args.mode_rule})" if args.mode_control == "agent" else "") + "\n")
     print("| Benchmark | n | " + " | ".join(COLUMNS) + " | goal / collision / grounding / time limit |")

@@ -32,12 +32,23 @@ __all__ = ["EVAL_SPLITS", "episode_ids", "evaluate"]
 EVAL_SPLITS = (*SPLITS, "all")
 
 
-def episode_ids(benchmark: str, split: str = "test") -> np.ndarray:
-    """The episode ids of a benchmark split in evaluation order (``"all"``: every id)."""
+def episode_ids(benchmark: str, split: str = "test", world: Any = None) -> np.ndarray:
+    """The episode ids of a benchmark split in evaluation order (``"all"``: every id).
+
+    ``world``: the environment's ``world=`` (a user's world has its own pool, e.g. one id
+    per world of a BARN npz; :func:`cdhssrl.envs.worlds.split_ids_for`).
+    """
     if benchmark not in BENCHMARKS:
         raise ValueError(f"benchmark: unknown benchmark {benchmark!r}; expected one of {', '.join(BENCHMARKS)}")
     if split not in EVAL_SPLITS:
         raise ValueError(f"split: expected one of {', '.join(EVAL_SPLITS)}, got {split!r}")
+    if world is not None and not (isinstance(world, str) and world in ("procedural", "sandisland")):
+        from types import SimpleNamespace
+
+        from .envs.worlds import parse_world, pool_size, split_ids_for
+
+        opts = SimpleNamespace(benchmark=benchmark, world=parse_world(world, benchmark))
+        return np.arange(pool_size(opts)) if split == "all" else split_ids_for(opts, split)
     return np.arange(POOL_SIZE[benchmark]) if split == "all" else split_ids(benchmark, split)
 
 
@@ -81,7 +92,7 @@ def evaluate(
         TypeError: a factory that is not callable or does not return a Controller, or an
             unknown environment argument.
     """
-    ids = episode_ids(benchmark, split)
+    ids = episode_ids(benchmark, split, world=env_kwargs.get("world"))
     if episodes is None:
         n = len(ids)
     else:

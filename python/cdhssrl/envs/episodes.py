@@ -75,6 +75,10 @@ class EpisodeSpec:
     vessels: list[Any] = field(default_factory=list)
     optimal_length: float | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    #: Seconds the task's plan takes at the nominal speed of each domain it crosses, plus
+    #: the reconfigurations (:func:`cdhssrl.envs.worlds.nominal_time`): the base of the
+    #: plan-derived time limit.
+    nominal_time: float | None = None
 
 
 @dataclass(frozen=True)
@@ -83,7 +87,7 @@ class WorldOptions:
 
     benchmark: str
     task: str | None
-    world: str
+    world: Any  # "procedural", "sandisland" or a cdhssrl.envs.worlds.UserWorld
     size: tuple[int, int]
     resolution: float
     obstacle_density: float | None
@@ -114,18 +118,33 @@ _WORLD_ATTEMPTS = 8
 def episode_spec(opts: WorldOptions, episode: int) -> EpisodeSpec:
     """Builds (and caches) the specification of an episode id."""
     from .. import scenarios
+    from . import worlds
 
-    if not 0 <= episode < POOL_SIZE[opts.benchmark]:
-        raise ValueError(f"episode: id {episode} outside 0..{POOL_SIZE[opts.benchmark] - 1}")
+    n_pool = worlds.pool_size(opts)
+    if not 0 <= episode < n_pool:
+        raise ValueError(f"episode: id {episode} outside 0..{n_pool - 1}")
     seed = world_seed(opts.benchmark, episode)
     task = _task_for(opts, episode)
-    if opts.benchmark == "land":
+    user = opts.world if isinstance(opts.world, worlds.UserWorld) else None
+    if opts.benchmark == "land" and (user is None or user.kind == "barn"):
         from ..datasets import barn
 
-        bw = barn.load_npz_world(episode)
+        bw = barn.load_npz_world(episode) if user is None else worlds.barn_worlds(user)[episode]
         cm = build_cost_map(bw.terrain)
-        return EpisodeSpec("land", episode, task, bw.name, bw.terrain, cm, tuple(bw.start), tuple(bw.goal),
-                           optimal_length=float(bw.path_length), meta={"barn_world": int(bw.world_index)})
+        return _barn_spec(episode, task, bw, cm)
+    if user is not None or opts.world == "sandisland":
+        # Real maps: one cached scene and cost map, a task per id under the real-map rules
+        # (start-goal distance, detour ratio and plan length: cdhssrl.envs.worlds).
+        scene, cm = worlds.user_scene(user) if user is not None else worlds.sandisland_scene()
+        label = user.label if user is not None else "Sand Island"
+        t = worlds.real_map_task(scene, cm, task, seed, label)
+        vessels = (_crossing_vessels(t, cm, seed, opts.vessels, opts.vessel_speed)
+                   if opts.benchmark == "dynamic_water" and opts.vessels > 0 else [])
+        return EpisodeSpec(opts.benchmark, episode, task, f"{scene.name} #{episode}", scene.terrain, cm,
+                           tuple(t.start), tuple(t.goal), vessels, float(t.length),
+                           {"kind": scene.kind, "world_seed": seed, "domains": list(t.domains),
+                            "straight_distance": math.dist(t.start, t.goal)},
+                           nominal_time=worlds.nominal_time(cm, t.path))
     extra: dict[str, Any] = {}
     if opts.obstacle_density is not None:
         extra["rock_density"] = float(opts.obstacle_density)
@@ -135,34 +154,27 @@ def episode_spec(opts: WorldOptions, episode: int) -> EpisodeSpec:
     base_seed = seed
     for attempt in range(_WORLD_ATTEMPTS):
         seed = base_seed if attempt == 0 else int(np.random.SeedSequence([base_seed, attempt]).generate_state(1)[0])
-        if opts.benchmark == "crossdomain" and opts.world == "sandisland":
-            from ..datasets import sandisland
-
-            scene = scenarios.Scene.from_terrain(sandisland.load(), name="Sand Island", kind="sandisland")
-            max_d = 60.0
-            min_d = 25.0
+        if opts.benchmark == "crossdomain":
+            kinds = TASK_KINDS[task]
+            kind = kinds[(episode // 3) % len(kinds)]
+        elif opts.waterscenes_root is not None:
+            kind = "waterscenes"
         else:
-            if opts.benchmark == "crossdomain":
-                kinds = TASK_KINDS[task]
-                kind = kinds[(episode // 3) % len(kinds)]
-            elif opts.waterscenes_root is not None:
-                kind = "waterscenes"
-            else:
-                kind = "coast"
-                # Water-surface scenes: open water with rocks (buoys), piers and a shore.
-                extra.setdefault("rock_density", 0.01)
-                extra.setdefault("piers", 3)
-                extra.setdefault("shore_position", 0.25)
-            if kind == "waterscenes":
-                from .dataset_worlds import waterscenes_frames, waterscenes_scene
+            kind = "coast"
+            # Water-surface scenes: open water with rocks (buoys), piers and a shore.
+            extra.setdefault("rock_density", 0.01)
+            extra.setdefault("piers", 3)
+            extra.setdefault("shore_position", 0.25)
+        if kind == "waterscenes":
+            from .dataset_worlds import waterscenes_frames, waterscenes_scene
 
-                frames = waterscenes_frames(opts.waterscenes_root)
-                scene = waterscenes_scene(opts.waterscenes_root, frames[episode % len(frames)], opts.resolution)
-            else:
-                scene = scenarios.generate(kind, size=opts.size, resolution=opts.resolution, seed=seed % (2**31),
-                                           **extra)
-            min_d = None
-            max_d = None
+            frames = waterscenes_frames(opts.waterscenes_root)
+            scene = waterscenes_scene(opts.waterscenes_root, frames[episode % len(frames)], opts.resolution)
+        else:
+            scene = scenarios.generate(kind, size=opts.size, resolution=opts.resolution, seed=seed % (2**31),
+                                       **extra)
+        min_d = None
+        max_d = None
         cm = build_cost_map(scene.terrain)
         _wall_off_border(cm)
         try:
@@ -187,7 +199,26 @@ def episode_spec(opts: WorldOptions, episode: int) -> EpisodeSpec:
             vessels = _crossing_vessels(t, cm, seed, opts.vessels, opts.vessel_speed)
     return EpisodeSpec(opts.benchmark, episode, task, f"{scene.name} #{episode}", scene.terrain, cm,
                        tuple(t.start), tuple(t.goal), vessels, float(t.length),
-                       {"kind": scene.kind, "world_seed": seed, "domains": list(t.domains)})
+                       {"kind": scene.kind, "world_seed": seed, "domains": list(t.domains)},
+                       nominal_time=worlds.nominal_time(cm, t.path))
+
+
+def _barn_spec(episode: int, task: str, bw: Any, cm: CostMap) -> EpisodeSpec:
+    """A BARN world's episode: the challenge's start and goal; the nominal time of an A* plan
+    on our cost map (all land at 1.5 m/s), or of the reference path where none is found."""
+    from ..planning import astar
+    from . import worlds
+
+    plan = astar(cm, tuple(bw.start), tuple(bw.goal))
+    nominal = (worlds.nominal_time(cm, np.asarray(plan.cells, dtype=np.int64).reshape(-1, 2)) if plan.found
+               else (bw.path_length if bw.path_xy is not None else math.dist(bw.start, bw.goal))
+               / worlds.NOMINAL_SPEED[LAND])
+    optimal = float(bw.path_length) if bw.path_xy is not None else (float(plan.length) if plan.found else None)
+    meta: dict[str, Any] = {"barn_world": None if bw.world_index is None else int(bw.world_index)}
+    if "source" in bw.meta:
+        meta["source"] = bw.meta["source"]
+    return EpisodeSpec("land", episode, task, bw.name, bw.terrain, cm, tuple(bw.start), tuple(bw.goal),
+                       optimal_length=optimal, meta=meta, nominal_time=float(nominal))
 
 
 #: A vessel keeps at least its radius + START_CLEARANCE + VESSEL_START_MARGIN (m) from the

@@ -24,9 +24,9 @@ from .episodes import (
     EpisodeSpec,
     WorldOptions,
     episode_spec,
-    split_ids,
     start_mode,
 )
+from .worlds import parse_world, resolve_time_limit, split_ids_for
 
 EnvParams = _core.envs.EnvParams
 TERMINATIONS = ("none", "goal", "collision", "grounding", "rollover", "time_limit")
@@ -77,7 +77,7 @@ class NavigationEnv(gym.Env):
 
     Episode End:
         Terminated on goal (within 0.5 m), collision (obstacle, vessel or the map edge),
-        grounding or rollover; truncated after ``max_steps``.
+        grounding or rollover; truncated at the time limit (``time_limit``).
 
     Arguments:
         benchmark: ``crossdomain`` | ``water`` | ``dynamic_water`` | ``land``.
@@ -88,13 +88,24 @@ class NavigationEnv(gym.Env):
         noise_std: Gaussian perception noise (normalised units) on the sensed features.
         obstacle_density: fraction of the map covered by rocks (procedural worlds).
         mode_control: ``auto`` (the environment's threshold rule) or ``agent``.
-        max_steps: time limit in control steps.
+        max_steps: fixed time limit in control steps (default ``DEFAULT_MAX_STEPS``).
+        time_limit: ``"fixed"`` (``max_steps``), ``"plan"`` (per episode from its plan:
+            ``clip(3 x T_nominal, 30 s, 600 s)``, ``T_nominal`` the plan at each domain's
+            nominal speed; :mod:`cdhssrl.envs.worlds`) or a
+            :class:`~cdhssrl.envs.worlds.PlanTimeLimit`; None (default): ``"plan"`` on
+            real maps (Sand Island, user worlds) unless ``max_steps`` is given, else
+            ``"fixed"``. The reset info's ``time_limit_steps`` and ``nominal_time`` say
+            what an episode got.
         split: ``train`` | ``val`` | ``test`` (80/10/10 of the episode ids).
         episodes: the episode ids reset draws from (ids of ``split``; default: all of
             them). A small set keeps every world in the episode cache, so resets do not
             regenerate worlds (benchmarks, fixed evaluation sets); ``options["episode"]``
             still selects any id.
-        world: crossdomain only: ``procedural`` (default) or ``sandisland``.
+        world: ``procedural`` (default), ``sandisland`` (crossdomain), or a world of the
+            user's: a :class:`~cdhssrl.envs.worlds.Heightmap` or the dict ``{"heightmap":
+            PNG, "resolution": m, "z_min": m, "z_max": m, "water_level": m}``, a
+            :class:`~cdhssrl.world.Terrain`, a BARN ``.npz`` or ``.world`` path (land);
+            see :mod:`cdhssrl.envs.worlds`.
         size, resolution: procedural world size (cells) and cell size (m).
         vessels, vessel_speed: dynamic_water only: vessels per episode and speed range.
         waterscenes_root: water / dynamic_water: a WaterScenes root; episode ids cycle
@@ -133,9 +144,10 @@ class NavigationEnv(gym.Env):
         obstacle_density: float | None = None,
         mode_control: str = "auto",
         max_steps: int | None = None,
+        time_limit: Any = None,
         split: str = "train",
         episodes: Sequence[int] | None = None,
-        world: str = "procedural",
+        world: Any = "procedural",
         size: tuple[int, int] | None = None,
         resolution: float = 0.5,
         vessels: int = 3,
@@ -164,8 +176,9 @@ class NavigationEnv(gym.Env):
             raise ValueError(f"greedy_horizon: expected an integer >= 2 (cells), got {greedy_horizon!r}")
         if split not in SPLITS:
             raise ValueError(f"split: expected one of {', '.join(SPLITS)}, got {split!r}")
-        if world not in ("procedural", "sandisland") or (world == "sandisland" and benchmark != "crossdomain"):
-            raise ValueError(f"world: expected 'procedural' (or 'sandisland' for crossdomain), got {world!r}")
+        world = parse_world(world, benchmark)  # loads and checks a user's world (ValueError naming the file)
+        if world != "procedural" and (waterscenes_root is not None or mvtd_root is not None):
+            raise ValueError("world: WaterScenes / MVTD roots go with the procedural world only")
         if waterscenes_root is not None and benchmark not in ("water", "dynamic_water"):
             raise ValueError("waterscenes_root: only the water and dynamic_water benchmarks take WaterScenes frames")
         if mvtd_root is not None and benchmark != "dynamic_water":
@@ -183,6 +196,7 @@ class NavigationEnv(gym.Env):
             raise ValueError("current_direction: must be finite")
         if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer))):
             raise ValueError(f"max_steps: expected an integer number of steps, got {max_steps!r}")
+        self._time_rule = resolve_time_limit(time_limit, max_steps, world)
         if obstacle_density is not None and not 0.0 <= obstacle_density <= 0.5:
             raise ValueError(f"obstacle_density: expected a fraction in [0, 0.5], got {obstacle_density!r}")
         self.benchmark = benchmark
@@ -208,6 +222,7 @@ class NavigationEnv(gym.Env):
         self._params.noise_std = float(noise_std)
         self._params.auto_mode = mode_control == "auto"
         self._params.max_steps = int(max_steps if max_steps is not None else DEFAULT_MAX_STEPS[benchmark])
+        self._fixed_max_steps = self._params.max_steps
         for key, value in params.items():
             if not hasattr(self._params, key) or key.startswith("_") or key in ("validate", "obs_size"):
                 raise TypeError(f"unknown option {key!r} for {benchmark}")
@@ -215,7 +230,7 @@ class NavigationEnv(gym.Env):
                 raise TypeError("auto_mode: set it with mode_control='auto' or 'agent'")
             setattr(self._params, key, value)
         self._params.validate()
-        self._ids = split_ids(benchmark, split)
+        self._ids = split_ids_for(self._world_opts, split)
         if episodes is not None:
             chosen = np.asarray(episodes)
             if chosen.ndim != 1 or chosen.size == 0 or not np.issubdtype(chosen.dtype, np.integer):
@@ -251,7 +266,7 @@ class NavigationEnv(gym.Env):
         return out
 
     def _make_core(self, spec: EpisodeSpec) -> Any:
-        key = (id(spec.terrain), spec.episode)
+        key = (id(spec.terrain), spec.episode, self._params.max_steps)
         if self._core is None or self._core_key != key:
             self._core = self._new_core(spec)
             self._core_key = key
@@ -336,6 +351,7 @@ class NavigationEnv(gym.Env):
         spec = episode_spec(self._world_opts, episode)
         self.spec_ = spec
         self._private_costmap = False
+        self._params.max_steps = self._episode_max_steps(spec)
         core = self._make_core(spec)
         core.set_vessels(spec.vessels)
         self._planner = DStarLite(spec.costmap)
@@ -350,8 +366,15 @@ class NavigationEnv(gym.Env):
         self._distance = 0.0
         self._trail: list[tuple[float, float, int]] = [(spec.start[0], spec.start[1], mode)]
         info = {"episode": episode, "task": spec.task, "world": spec.name, "split": self.split,
-                "domain": self._prev_domain, "mode": mode, "optimal_length": spec.optimal_length}
+                "domain": self._prev_domain, "mode": mode, "optimal_length": spec.optimal_length,
+                "time_limit_steps": self._params.max_steps, "nominal_time": spec.nominal_time}
         return self._obs.copy(), info
+
+    def _episode_max_steps(self, spec: EpisodeSpec) -> int:
+        """The episode's time limit in steps: the fixed one, or from its plan."""
+        if self._time_rule is None or spec.nominal_time is None:
+            return self._fixed_max_steps
+        return self._time_rule.steps(spec.nominal_time, self._sim_cfg.control_dt)
 
     def _parse_action(self, action: Any) -> tuple[float, float, int]:
         if self.mode_control == "agent":
@@ -439,7 +462,9 @@ class NavigationEnv(gym.Env):
             violation=L["violation"], rewards=L["rewards"], costs=L["costs"],
             success=term == "goal" and not collision and not grounding, termination=term,
             goal=np.asarray(self.spec_.goal, dtype=np.float64), optimal_length=self.spec_.optimal_length,
-            extra={"world": self.spec_.name, "split": self.split},
+            extra={"world": self.spec_.name, "split": self.split, "time_limit_steps": self._params.max_steps,
+                   "time_limit": "fixed" if self._time_rule is None else "plan",
+                   "nominal_time": self.spec_.nominal_time},
         )
 
     def render(self) -> np.ndarray | None:

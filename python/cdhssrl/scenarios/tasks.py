@@ -15,6 +15,12 @@ Start and goal are never lethal, keep ``margin`` metres from the map edges, keep
 fits there at any heading) and lie at least ``min_distance`` metres apart. Every task is *reachable*: :func:`sample_task`
 plans it with :func:`cdhssrl.planning.astar` and keeps it only when a path exists and
 its domains satisfy the task; the path comes with the task.
+
+On real maps a reachable pair can still be a poor task: on Sand Island the shore is
+lethal along most of its length, so a goal a few metres inland can need a plan that swims
+to the one climbable landing and back, several times the straight distance. ``max_detour``
+(plan length / straight start-goal distance) and ``max_length`` (m) reject such pairs;
+the environments set them for real maps (:mod:`cdhssrl.envs.worlds`).
 """
 
 from __future__ import annotations
@@ -128,6 +134,8 @@ def sample_task(
     margin: float = 5.0,
     max_distance: float | None = None,
     clearance: float = 0.0,
+    max_detour: float | None = None,
+    max_length: float | None = None,
 ) -> Task:
     """Draws a reachable start and goal for a task on a scene.
 
@@ -144,6 +152,9 @@ def sample_task(
         clearance: least distance (m) from the start and goal cell centres to the
             nearest point of any obstacle cell (0: only non-lethal); pass the robot's
             circumscribed radius so that it fits there at any heading.
+        max_detour: largest ratio of the planned path's length to the straight
+            start-goal distance (>= 1); None means no limit.
+        max_length: largest planned path length (m); None means no limit.
 
     Returns:
         The :class:`Task`, with its planned path.
@@ -184,6 +195,11 @@ def sample_task(
     if max_d < min_d:
         raise ValueError(f"max_distance: {max_d} m is below min_distance {min_d} m")
     clear = _number("clearance", clearance)
+    detour = math.inf if max_detour is None else _number("max_detour", max_detour, positive=True)
+    if detour < 1.0:
+        raise ValueError(f"max_detour: a plan is never shorter than the straight distance; expected >= 1, "
+                         f"got {max_detour!r}")
+    max_len = math.inf if max_length is None else _number("max_length", max_length, positive=True)
     m = int(math.ceil(_number("margin", margin) / res))
     if 2 * m >= min(ny, nx):
         raise ValueError(f"margin: {margin} m leaves no cell on a {ny} x {nx} map at {res} m")
@@ -226,7 +242,7 @@ def sample_task(
         sy, sx = divmod(s, nx)
         gy, gx = np.divmod(goal_pool, nx)
         dist = np.hypot((gy - sy) * res, (gx - sx) * res)
-        far = (dist >= min_d) & (dist <= max_d)
+        far = (dist >= min_d) & (dist <= min(max_d, max_len))  # a plan is never shorter than the line
         if comp is not None:
             far &= comp[goal_pool] != comp[s]
         cands = goal_pool[far]
@@ -245,6 +261,15 @@ def sample_task(
         seq = _collapse(dom[cells[:, 0], cells[:, 1]])
         if not _satisfies(task, seq):
             reasons["path misses the domains"] = reasons.get("path misses the domains", 0) + 1
+            continue
+        straight = math.hypot(goal_xy[0] - start_xy[0], goal_xy[1] - start_xy[1])
+        if plan.length > detour * straight:
+            key = f"plan over {detour:g} x the straight distance"
+            reasons[key] = reasons.get(key, 0) + 1
+            continue
+        if plan.length > max_len:
+            key = f"plan longer than {max_len:g} m"
+            reasons[key] = reasons.get(key, 0) + 1
             continue
         return Task(
             start=start_xy, goal=goal_xy, task=task,
