@@ -276,3 +276,16 @@ def test_barn_file_without_cylinders(tmp_path: Path) -> None:
         NavigationEnv("land", world=str(tmp_path / "junk.npz"))
     with pytest.raises(ValueError, match="land benchmark"):
         NavigationEnv("water", world=str(npz))
+
+
+def test_vector_env_truncates_at_each_members_plan_limit() -> None:
+    from cdhssrl.envs import make_vec
+
+    rule = PlanTimeLimit(factor=1.0, floor=1.0, ceiling=1.0)  # 20 steps
+    venv = make_vec("cdhssrl/CrossDomain-v0", 2, dynamics="planar", time_limit=rule)
+    venv.reset(seed=0)
+    for step in range(1, 21):
+        _, _, terminated, truncated, _ = venv.step(np.zeros((2, 2), np.float32))
+        assert not terminated.any()
+        assert truncated.all() == (step == 20)
+    venv.close()

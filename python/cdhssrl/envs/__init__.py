@@ -10,6 +10,11 @@ id                               benchmark
 ``cdhssrl/LandNav-v0``           the real BARN worlds, the challenge's start and goal
 ===============================  ==========================================================
 
+Every id also takes a world of the user's (``world=``: a PNG heightmap as
+:class:`~cdhssrl.envs.worlds.Heightmap` or a dict, a :class:`~cdhssrl.world.Terrain`, a
+BARN ``.npz`` or ``.world`` path) and a time limit derived from each episode's plan
+(``time_limit="plan"``, the default on real maps); see :mod:`cdhssrl.envs.worlds`.
+
 Example:
     >>> import gymnasium as gym
     >>> import cdhssrl.envs
@@ -26,6 +31,7 @@ from gymnasium.envs.registration import register, registry
 from .episodes import BENCHMARKS, SPLITS, split_ids, split_of
 from .navigation import EnvParams, NavigationEnv
 from .vector import BatchVecEnv, make_vec
+from .worlds import Heightmap, PlanTimeLimit
 
 IDS = {
     "cdhssrl/CrossDomain-v0": "crossdomain",
@@ -40,5 +46,5 @@ for _id, _bench in IDS.items():
         # the native core), so no TimeLimit wrapper is registered.
         register(id=_id, entry_point="cdhssrl.envs.navigation:NavigationEnv", kwargs={"benchmark": _bench})
 
-__all__ = ["BENCHMARKS", "BatchVecEnv", "EnvParams", "IDS", "NavigationEnv", "SPLITS", "make_vec", "split_ids",
-           "split_of"]
+__all__ = ["BENCHMARKS", "BatchVecEnv", "EnvParams", "Heightmap", "IDS", "NavigationEnv", "PlanTimeLimit", "SPLITS",
+           "make_vec", "split_ids", "split_of"]
