@@ -14,6 +14,8 @@ Examples:
     python benchmarks/eval_reference.py --benchmarks water --episodes 10 --dynamics planar
     python benchmarks/eval_reference.py --benchmarks land --split all   # the 50 BARN worlds
     python benchmarks/eval_reference.py --benchmarks crossdomain --world sandisland --task water_to_land
+    python benchmarks/eval_reference.py --benchmarks crossdomain --task water_to_land \
+        --heightmap map.png --resolution 0.916 --z-min -9 --z-max 1 --water-level 0.5   # any PNG heightmap
 
 The land (BARN) benchmark's test split holds 5 worlds; ``--episodes`` is capped at the
 split's size (the table's ``n`` says how many ran).
@@ -147,6 +149,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="the controller's own mode rule with --mode-control agent")
     ap.add_argument("--world", default="procedural",
                     help="procedural, sandisland (crossdomain), a BARN .npz / .world path (land)")
+    ap.add_argument("--heightmap", metavar="PNG", default=None,
+                    help="a greyscale PNG heightmap as the world (with --resolution, --z-min, --z-max, --water-level)")
+    ap.add_argument("--resolution", type=float, default=None, help="--heightmap: metres per pixel")
+    ap.add_argument("--z-min", type=float, default=None, help="--heightmap: elevation of pixel value 0 (m)")
+    ap.add_argument("--z-max", type=float, default=None, help="--heightmap: elevation of the largest pixel value (m)")
+    ap.add_argument("--water-level", type=float, default=0.0, help="--heightmap: water level (m)")
     ap.add_argument("--task", default=None, help="crossdomain task (water_to_land, land_to_water, multi_transition)")
     ap.add_argument("--time-limit", default=None, choices=("plan", "fixed"),
                     help="time-limit rule (default: the environment's: plan on real maps, fixed otherwise)")
@@ -162,7 +170,14 @@ def main(argv: list[str] | None = None) -> int:
     stem = out.with_suffix("")
     params = ReferenceParams(mode_rule=args.mode_rule)
     env_kwargs = dict(current_speed=args.current_speed, noise_std=args.noise_std, mode_control=args.mode_control)
-    if args.world != "procedural":
+    if args.heightmap is not None:
+        if args.world != "procedural":
+            ap.error("--heightmap and --world: give one")
+        if None in (args.resolution, args.z_min, args.z_max):
+            ap.error("--heightmap needs --resolution, --z-min and --z-max")
+        _WORLD_KW["world"] = {"heightmap": args.heightmap, "resolution": args.resolution, "z_min": args.z_min,
+                              "z_max": args.z_max, "water_level": args.water_level}
+    elif args.world != "procedural":
         _WORLD_KW["world"] = args.world
     if args.task is not None:
         _WORLD_KW["task"] = args.task
@@ -202,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((bench, n, m, terms, wall, per_task, by_cause))
         print(f"{bench}: {n} episodes in {wall:.0f} s ({wall / n:.2f} s each): {dict(terms)}", file=sys.stderr)
 
-    print(f"\nReference controller, {args.dynamics} backend, {args.split} split, seed {args.seed}, world {args.world}, "
+    print(f"\nReference controller, {args.dynamics} backend, {args.split} split, seed {args.seed}, world {args.heightmap or args.world}"
+          + (f" (water level {args.water_level} m)" if args.heightmap else "") + ", "
           f"task {args.task or 'mixed'}, time limit {args.time_limit or 'default'}, "
           f"current {args.current_speed} m/s, noise {args.noise_std}, mode_control={args.mode_control}"
           + (f" (rule {args.mode_rule})" if args.mode_control == "agent" else "") + "\n")
