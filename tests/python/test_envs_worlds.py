@@ -289,3 +289,13 @@ def test_vector_env_truncates_at_each_members_plan_limit() -> None:
         assert not terminated.any()
         assert truncated.all() == (step == 20)
     venv.close()
+
+
+def test_mixed_tasks_skip_the_kinds_a_map_does_not_admit(beach_png: dict) -> None:
+    # One straight beach: water_to_land and land_to_water, but no plan that crosses land
+    # and comes back to the water within the detour rule.
+    env = NavigationEnv("crossdomain", world=beach_png, dynamics="planar")
+    tasks = [env.reset(options={"episode": ep})[1]["task"] for ep in range(6)]
+    assert tasks == ["water_to_land", "land_to_water", "water_to_land"] * 2
+    with pytest.raises(ValueError, match="admits no multi_transition task"):
+        NavigationEnv("crossdomain", world=beach_png, task="multi_transition", dynamics="planar").reset(seed=0)

@@ -137,6 +137,8 @@ def episode_spec(opts: WorldOptions, episode: int) -> EpisodeSpec:
         # (start-goal distance, detour ratio and plan length: cdhssrl.envs.worlds).
         scene, cm = worlds.user_scene(user) if user is not None else worlds.sandisland_scene()
         label = user.label if user is not None else "Sand Island"
+        if opts.benchmark == "crossdomain" and opts.task in (None, "mixed"):
+            task = worlds.mixed_task(opts.world, episode)
         t = worlds.real_map_task(scene, cm, task, seed, label)
         vessels = (_crossing_vessels(t, cm, seed, opts.vessels, opts.vessel_speed)
                    if opts.benchmark == "dynamic_water" and opts.vessels > 0 else [])

@@ -31,6 +31,10 @@ Task rules on real maps (Sand Island and user heightmaps / terrains)
     A map that admits no task under these rules in :data:`REAL_MAP_ATTEMPTS` x
     :data:`REAL_MAP_TRIES` draws raises a ``ValueError`` saying so, with the rejection
     counts.
+    With ``task="mixed"`` (the default) an id whose kind in the cycle water_to_land,
+    land_to_water, multi_transition the map does not admit (a probe draw finds none) takes
+    the next kind it does (:func:`mixed_task`): Sand Island cycles water_to_land,
+    land_to_water, water_to_land.
 
 Time limits (``time_limit=``)
     ``"fixed"``: ``max_steps`` (default :data:`cdhssrl.envs.navigation.DEFAULT_MAX_STEPS`).
@@ -340,6 +344,40 @@ def split_ids_for(opts: Any, split: str) -> np.ndarray:
         return ids
     r = ids % 10
     return ids[{"train": r < 8, "val": r == 8, "test": r == 9}[split]]
+
+
+#: Seed of the probe that decides whether a real map admits a task kind (for ``mixed``).
+PROBE_SEED = 0
+
+
+@lru_cache(maxsize=32)
+def admits(world: Any, task: str) -> bool:
+    """Whether a real map (``"sandisland"`` or a :class:`UserWorld`) admits a task kind:
+    a probe draw under the real-map rules from :data:`PROBE_SEED` finds one (cached)."""
+    scene, cm = sandisland_scene() if world == "sandisland" else user_scene(world)
+    try:
+        real_map_task(scene, cm, task, PROBE_SEED, "")
+    except ValueError:
+        return False
+    return True
+
+
+def mixed_task(world: Any, episode: int) -> str:
+    """The task of an id under ``task="mixed"`` on a real map: the id's kind in the cycle
+    water_to_land, land_to_water, multi_transition, or the next kind the map admits
+    (:func:`admits`). Sand Island admits no multi_transition task: a plan over land
+    and back would need two landings on one shore, and the two on its western shore lie
+    180 m apart."""
+    from .episodes import CROSSDOMAIN_TASKS
+
+    n = len(CROSSDOMAIN_TASKS)
+    for k in range(n):
+        task = CROSSDOMAIN_TASKS[(episode + k) % n]
+        if admits(world, task):
+            return task
+    label = "Sand Island" if world == "sandisland" else world.label
+    raise ValueError(f"world: {label} admits no cross-domain task (water_to_land, land_to_water, multi_transition) "
+                     f"under the real-map rules (cdhssrl.envs.worlds)")
 
 
 def real_map_task(scene: Any, cm: Any, task: str, seed: int, label: str) -> Any:
