@@ -299,3 +299,16 @@ def test_mixed_tasks_skip_the_kinds_a_map_does_not_admit(beach_png: dict) -> Non
     assert tasks == ["water_to_land", "land_to_water", "water_to_land"] * 2
     with pytest.raises(ValueError, match="admits no multi_transition task"):
         NavigationEnv("crossdomain", world=beach_png, task="multi_transition", dynamics="planar").reset(seed=0)
+
+
+def test_evaluate_runs_on_a_user_world(tmp_path: Path) -> None:
+    from cdhssrl.controllers import ReferenceController
+    from cdhssrl.evaluation import evaluate
+
+    wf = tmp_path / "world_294.world"
+    shutil.copy(barn.world_file(294), wf)
+    logs = evaluate(ReferenceController, "land", world=str(wf), episodes=1, dynamics="planar")
+    assert len(logs) == 1 and logs[0].episode == 0
+    assert logs[0].extra["time_limit"] == "plan" and logs[0].steps <= logs[0].extra["time_limit_steps"]
+    with pytest.raises(ValueError, match="has 1 episodes, asked for 2"):
+        evaluate(ReferenceController, "land", world=str(wf), episodes=2, dynamics="planar")
