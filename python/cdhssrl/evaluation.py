@@ -64,6 +64,7 @@ def evaluate(
     episodes: int | None = 100,
     seed: int = 0,
     dynamics: str = "ode",
+    stall_steps: int | None = None,
     **env_kwargs: Any,
 ) -> list[EpisodeLog]:
     """Runs a controller on the first ``episodes`` episodes of a benchmark split, in id order.
@@ -81,6 +82,10 @@ def evaluate(
             episode's run does not depend on which episodes ran before it (the seed only
             matters where the environment draws noise, e.g. ``noise_std > 0``).
         dynamics: ``ode`` (default) or ``planar``.
+        stall_steps: stop an episode early (a failure, logged as ``time_limit``) when its
+            distance to the goal has not come down by 0.5 m below its best for this many
+            steps (for validation during training: a stalled policy would otherwise run to
+            the 6000-step limit); None (default): every episode runs to its end.
         **env_kwargs: further :class:`~cdhssrl.envs.NavigationEnv` arguments (``task``,
             ``current_speed``, ``noise_std``, ``mode_control``, ``max_steps``, ...).
 
@@ -105,10 +110,13 @@ def evaluate(
         n = int(episodes)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+    if stall_steps is not None and (isinstance(stall_steps, bool) or not isinstance(stall_steps, (int, np.integer))
+                                    or stall_steps < 1):
+        raise ValueError(f"stall_steps: expected None or a positive integer, got {stall_steps!r}")
     from .agents import Agent
 
     if isinstance(controller_factory, Agent):
-        return _evaluate_agent(controller_factory, benchmark, ids[:n], split, seed, dynamics, env_kwargs)
+        return _evaluate_agent(controller_factory, benchmark, ids[:n], split, seed, dynamics, env_kwargs, stall_steps)
     if isinstance(controller_factory, Controller):
         controller = controller_factory
     elif callable(controller_factory):
@@ -124,9 +132,13 @@ def evaluate(
         for ep in ids[:n]:
             obs, _ = env.reset(seed=_episode_seed(seed, int(ep)), options={"episode": int(ep)})
             controller.reset(env)
+            stall = _Stall(stall_steps)
             while True:
                 obs, _, terminated, truncated, info = env.step(controller.act(obs))
                 if terminated or truncated:
+                    break
+                if stall.stalled(info):
+                    info = {"episode_log": env.episode_log()}
                     break
             log = info["episode_log"]
             log.extra["split"] = split_of(int(ep))
@@ -136,8 +148,25 @@ def evaluate(
     return logs
 
 
+class _Stall:
+    """The early stop of :func:`evaluate` (``stall_steps``)."""
+
+    def __init__(self, steps: int | None) -> None:
+        self.steps, self.best, self.since = steps, float("inf"), 0
+
+    def stalled(self, info: Any) -> bool:
+        if self.steps is None:
+            return False
+        d = float(info.get("goal_distance", 0.0))
+        if d < self.best - 0.5:
+            self.best, self.since = d, 0
+        else:
+            self.since += 1
+        return self.since >= self.steps
+
+
 def _evaluate_agent(agent: Any, benchmark: str, ids: np.ndarray, split: str, seed: int, dynamics: str,
-                    env_kwargs: dict[str, Any]) -> list[EpisodeLog]:
+                    env_kwargs: dict[str, Any], stall_steps: int | None = None) -> list[EpisodeLog]:
     """:func:`evaluate` for an Agent: ``predict(obs, info, state)`` per step, ``state`` None
     at each episode's first step; ``agent.bind(env)`` after each reset (the privileged
     reference only)."""
@@ -149,10 +178,14 @@ def _evaluate_agent(agent: Any, benchmark: str, ids: np.ndarray, split: str, see
             obs, info = env.reset(seed=_episode_seed(seed, int(ep)), options={"episode": int(ep)})
             agent.bind(env)
             state = None
+            stall = _Stall(stall_steps)
             while True:
                 action, state = agent.predict(obs, info, state, deterministic=True)
                 obs, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
+                    break
+                if stall.stalled(info):
+                    info = {"episode_log": env.unwrapped.episode_log()}
                     break
             log = info["episode_log"]
             log.extra["split"] = split_of(int(ep))

@@ -120,7 +120,8 @@ def evaluate_method(method: Agent, config: TrainConfig, *, split: str = "val", e
     from ..evaluation import evaluate
     from ..metrics import compute_metrics
 
-    logs = evaluate(method, config.benchmark, split=split,
+    # validation stops an episode early once the goal distance has not improved for 60 s
+    logs = evaluate(method, config.benchmark, split=split, stall_steps=1200 if split == "val" else None,
                     episodes=config.eval_episodes if episodes is None else episodes,
                     seed=config.seed if seed is None else seed, dynamics=config.dynamics, task=config.task,
                     **_eval_env_kwargs(config))

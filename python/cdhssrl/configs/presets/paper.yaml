@@ -19,6 +19,8 @@ agent:
   learning_starts: 10000
   env_steps_per_update: 2
   tau: 0.005
+  reward_scale: 20.0
+  init_alpha: 0.05
   risk_coef: 1.0
   correction_coef: 1.0
   termination_threshold: 0.5

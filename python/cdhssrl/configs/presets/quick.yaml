@@ -23,7 +23,11 @@ agent:
   learning_starts: 5000
   env_steps_per_update: 16
   rows_kept: 4
-  init_alpha: 0.1
+  # rewards x 20 (1 per step at the nominal speed) and a smaller starting alpha: the
+  # reward audit (docs/benchmarks.md) wants the reference's lead over standing still far
+  # above the entropy bonus init_alpha * 2 / (1 - gamma)
+  reward_scale: 20.0
+  init_alpha: 0.05
   risk_coef: 1.0
   correction_coef: 1.0
   termination_threshold: 0.5
