@@ -19,6 +19,14 @@ void register_costmap(py::module_& m) {
       .def_readwrite("inflation_radius", &CostMapParams::inflation_radius, "Nav2 inflation radius (m)")
       .def_readwrite("cost_scaling_factor", &CostMapParams::cost_scaling_factor, "Nav2 decay rate (1/m)")
       .def_readwrite("traction_ref", &CostMapParams::traction_ref, "mu - f_r at which F = 0")
+      .def_property(
+          "modes",
+          [](const CostMapParams& p) { return std::vector<ModeConfig>(p.modes.begin(), p.modes.end()); },
+          [](CostMapParams& p, const std::vector<ModeConfig>& v) {
+            if (v.size() != 3) throw std::invalid_argument("modes: expected 3 ModeConfig (water, transition, land)");
+            for (size_t i = 0; i < 3; ++i) p.modes[i] = v[i];
+          },
+          "the robot's modes [water, transition, land]; the climbable slope is the best mode's (a copy: assign the whole list)")
       .def("validate", &CostMapParams::validate, "raise ValueError naming the first bad field");
 
   py::class_<CostMap>(m, "CostMap", "Fused cross-domain cost map G = alpha D + beta S + delta F + eta O")

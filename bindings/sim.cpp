@@ -110,18 +110,25 @@ void register_sim(py::module_& m) {
 
   py::class_<ModeConfig>(m, "ModeConfig", "Actuation configuration of one mode")
       .def(py::init<>())
-      .def(py::init([](double swim, double traction, double cap, double force) {
-             return ModeConfig{swim, traction, cap, force};
+      .def(py::init([](double swim, double traction, double cap, double force, double fin, double wet) {
+             return ModeConfig{swim, traction, cap, force, fin, wet};
            }),
-           py::arg("swim_efficiency"), py::arg("traction_efficiency"), py::arg("speed_cap"), py::arg("force_gain") = 1.0)
+           py::arg("swim_efficiency"), py::arg("traction_efficiency"), py::arg("speed_cap"), py::arg("force_gain") = 1.0,
+           py::arg("fin_engagement") = 0.0, py::arg("wet_soil_traction") = 1.0)
       .def_readwrite("swim_efficiency", &ModeConfig::swim_efficiency, "paddle thrust multiplier [0, 1]")
-      .def_readwrite("traction_efficiency", &ModeConfig::traction_efficiency, "ground traction (mu) multiplier [0, 1]")
+      .def_readwrite("traction_efficiency", &ModeConfig::traction_efficiency, "ground traction (mu) multiplier on firm dry ground [0, 1]")
+      .def_readwrite("fin_engagement", &ModeConfig::fin_engagement, "share of the material's fin gain realised on soil [0, 1]")
+      .def_readwrite("wet_soil_traction", &ModeConfig::wet_soil_traction, "traction multiplier on wet soil (saturated or under water) [0, 1]")
+      .def("traction", &ModeConfig::traction, py::arg("fin_gain"), py::arg("wet_soil"),
+           "mu multiplier on a ground: traction_efficiency (1 + fin_engagement (fin_gain - 1)) (x wet_soil_traction on wet soil)")
       .def_readwrite("speed_cap", &ModeConfig::speed_cap, "belt speed limit (m/s)")
       .def_readwrite("force_gain", &ModeConfig::force_gain, "track force limit multiplier (gear)")
       .def("__repr__", [](const ModeConfig& c) {
         return "ModeConfig(swim_efficiency=" + std::to_string(c.swim_efficiency) +
                ", traction_efficiency=" + std::to_string(c.traction_efficiency) +
-               ", speed_cap=" + std::to_string(c.speed_cap) + ", force_gain=" + std::to_string(c.force_gain) + ")";
+               ", speed_cap=" + std::to_string(c.speed_cap) + ", force_gain=" + std::to_string(c.force_gain) +
+               ", fin_engagement=" + std::to_string(c.fin_engagement) +
+               ", wet_soil_traction=" + std::to_string(c.wet_soil_traction) + ")";
       });
 
   py::class_<RobotParams> rp(m, "RobotParams", "Tracked amphibious robot parameters (see robot.hpp for sources)");

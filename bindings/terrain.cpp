@@ -16,13 +16,21 @@ void register_world(py::module_& m) {
       .def_readonly("name", &Material::name, "short name")
       .def_readonly("friction", &Material::friction, "friction coefficient mu")
       .def_readonly("rolling_resistance", &Material::rolling_resistance, "rolling resistance f_r")
+      .def_readonly("fin_gain", &Material::fin_gain, "thrust gain of the deployed fins over the grousers (> 1: soil)")
+      .def_readonly("saturated", &Material::saturated, "saturated soil (wet above the water line)")
       .def_property_readonly("max_slope", &Material::max_slope,
-                             "traction-limited climbable slope (rad): atan(mu - f_r)")
+                             "reference track's climbable slope (rad): atan(mu - f_r); the cost map uses climbable_slope")
       .def("__repr__", [](const Material& m) {
         return "Material(name='" + m.name + "', friction=" + std::to_string(m.friction) +
-               ", rolling_resistance=" + std::to_string(m.rolling_resistance) + ")";
+               ", rolling_resistance=" + std::to_string(m.rolling_resistance) +
+               ", fin_gain=" + std::to_string(m.fin_gain) + ", saturated=" + (m.saturated ? "True" : "False") + ")";
       });
   m.def("material_table", &material_table, "The documented material table (id -> Material)");
+  m.def("climbable_slope", [](const Material& mat, double depth, const std::vector<ModeConfig>& modes) {
+          if (modes.size() != 3) throw std::invalid_argument("modes: expected 3 ModeConfig (water, transition, land)");
+          return climbable_slope(mat, depth, {modes[0], modes[1], modes[2]});
+        }, py::arg("material"), py::arg("depth"), py::arg("modes"),
+        "steepest slope (rad) the best of the modes climbs on this ground at this water depth (m)");
 
   py::class_<GridGeometry>(m, "GridGeometry", "Grid shape, resolution and origin")
       .def_readonly("ny", &GridGeometry::ny)

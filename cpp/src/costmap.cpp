@@ -6,6 +6,13 @@
 
 namespace cdhssrl {
 
+double climbable_slope(const Material& m, double depth, const std::array<ModeConfig, 3>& modes) {
+  const bool wet = wet_soil(m.fin_gain, m.saturated, depth);
+  double best = 0.0;
+  for (const ModeConfig& c : modes) best = std::max(best, m.friction * c.traction(m.fin_gain, wet) - m.rolling_resistance);
+  return std::atan(best);
+}
+
 void CostMapParams::validate() const {
   auto nonneg = [](const char* name, double v) {
     if (!(v >= 0.0) || !std::isfinite(v)) bad_argument(name, "must be a finite number >= 0");
@@ -28,6 +35,9 @@ void CostMapParams::validate() const {
     bad_argument("inflation_radius", "must be at least robot_radius");
   pos("cost_scaling_factor", cost_scaling_factor);
   pos("traction_ref", traction_ref);
+  RobotParams rp;
+  rp.modes = modes;
+  rp.validate();  // names the bad modes[...] field
 }
 
 CostMap::CostMap(const Terrain& terrain, const CostMapParams& params)
@@ -112,7 +122,7 @@ std::vector<int> CostMap::recompute(int iy0, int iy1, int ix0, int ix1, bool col
       std::uint8_t reason = 0;
       if (!floating) {
         const double theta = terrain_.slope_at(y, x);
-        const double tmax = m.max_slope();
+        const double tmax = climbable_slope(m, depth, p.modes);
         if (theta >= tmax) {
           S = 1.0;
           reason |= kLethalSlope;

@@ -73,9 +73,13 @@ TerrainModel::TerrainModel(std::shared_ptr<const Terrain> terrain) : terrain_(st
   for (const Material& m : material_table()) {
     mu_.push_back(m.friction);
     fr_.push_back(m.rolling_resistance);
+    fin_.push_back(m.fin_gain);
+    sat_.push_back(m.saturated ? 1 : 0);
   }
   mu_.resize(256, mu_.back());
   fr_.resize(256, fr_.back());
+  fin_.resize(256, fin_.back());
+  sat_.resize(256, sat_.back());
 
   // Exact Euclidean distance (cell units, then metres) from every cell centre to the
   // nearest obstacle cell centre: two separable 1-D passes.
@@ -298,7 +302,8 @@ void PlanarDynamics::step(const Actuation& act, const Surroundings& env, double 
     const double mt = rstar != 0.0 ? iz * (rstar - r_free + detail::sgn(rstar) * wr) / dt
                                    : (std::fabs(r_free) <= wr ? 0.0 : -iz * (r_free - detail::sgn(r_free) * wr) / dt);
     const double fdiff = mt / half_b;
-    const double flim = std::min(mu * act.gains.traction * nside, p.track_force_max * act.gains.force);
+    const double eta = detail::track_traction(*tm_, act.gains, mat, tm_->depth(s_.x, s_.y));
+    const double flim = std::min(mu * eta * nside, p.track_force_max * act.gains.force);
     Fl = std::clamp(0.5 * (fsum - fdiff), -flim, flim);
     Fr = std::clamp(0.5 * (fsum + fdiff), -flim, flim);
     const double u_pre = u_free + dt * (Fl + Fr) / m;

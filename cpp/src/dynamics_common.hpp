@@ -46,6 +46,18 @@ inline Hydro hydro_forces(const RobotParams& p, double iota, double ur, double v
 /// Displaced volume afloat (m^3) as the hull-box column L W draft.
 inline double float_volume(const RobotParams& p) { return p.hull_length * p.hull_width * p.draft(); }
 
+/// The mode's multiplier of the track's longitudinal friction coefficient on ground of
+/// material `mat` (ModeConfig::traction): firm ground, soil with the fin gain, wet soil
+/// (saturated, or under water) with the wet-soil factor. `depth` is the water depth at
+/// the robot's centre in both backends (the planar one also takes the material there,
+/// ODE the material under each road-wheel contact), so that the two switch between wet
+/// and dry ground at the same instant at the waterline.
+inline double track_traction(const TerrainModel& tm, const ActuationGains& g, std::uint8_t mat, double depth) {
+  const double fg = tm.fin_gain(mat);
+  if (!(fg > 1.0)) return g.traction;
+  return g.traction_on(fg, tm.saturated(mat) || depth > 0.0);
+}
+
 inline double sgn(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
 
 /// Shares of the tracks' rolling resistance f_r N that act on surge and on yaw.

@@ -455,6 +455,7 @@ void OdeDynamics::step(const Actuation& act, const Surroundings& env, double dt,
     cap[side] = m.n_prev[side] > 1e-6 ? cap_force / m.n_prev[side] : std::numeric_limits<double>::infinity();
   m.nfb = 0;
   bool ground = false;
+  const double depth_c = tm.depth(pos[0], pos[1]);  // wet soil: water at the centre
   dContactGeom cgs[4];
   for (int i = 0; i < 2 * kWheelsPerSide; ++i) {
     const int n = dCollide(m.wheels[i], m.hf, 1, cgs, sizeof(dContactGeom));
@@ -472,7 +473,7 @@ void OdeDynamics::step(const Actuation& act, const Surroundings& env, double dt,
       f[0] /= fl;
       f[1] /= fl;
       f[2] /= fl;
-      const double mu1 = std::min(mu * act.gains.traction, cap[side]);
+      const double mu1 = std::min(mu * detail::track_traction(tm, act.gains, mat, depth_c), cap[side]);
       dJointID j = m.add_contact(cg, dContactFDir1 | dContactMotion1 | dContactMu2, mu1, mu, f,
                                  side == 0 ? gl : gr, nullptr);
       const int idx = m.nfb++;

@@ -58,6 +58,8 @@ void RobotParams::validate() const {
     unit((n + ".traction_efficiency").c_str(), c.traction_efficiency);
     positive((n + ".speed_cap").c_str(), c.speed_cap);
     positive((n + ".force_gain").c_str(), c.force_gain);
+    unit((n + ".fin_engagement").c_str(), c.fin_engagement);
+    unit((n + ".wet_soil_traction").c_str(), c.wet_soil_traction);
   }
   non_negative("reconfig_time", reconfig_time);
   unit("reconfig_thrust", reconfig_thrust);
@@ -130,6 +132,8 @@ ActuationGains ModeMachine::gains(const RobotParams& p) const {
   g.swim = c.swim_efficiency;
   g.traction = c.traction_efficiency;
   g.force = c.force_gain;
+  g.fin = c.fin_engagement;
+  g.wet_soil = c.wet_soil_traction;
   g.speed_cap = std::min(c.speed_cap, p.track_speed_max);
   if (s_.reconfiguring()) {
     g.swim *= p.reconfig_thrust;

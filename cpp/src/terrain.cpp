@@ -13,9 +13,10 @@ double Material::max_slope() const {
 const std::vector<Material>& material_table() {
   // Mid-range values of the ranges quoted in terrain.hpp (Wong 2008; REFERENCE.md).
   static const std::vector<Material> table = {
-      {"sand", 0.55, 0.12},     // loose dry sand: 0.3-0.6 / 0.1-0.15 -> ~22 deg
-      {"wet_sand", 0.65, 0.08}, // compacted wet sand is firmer than loose sand -> ~29 deg
-      {"mud", 0.25, 0.18},      // 0.1-0.3 / 0.1-0.25 -> ~4 deg
+      // fin_gain (Reece, terrain.hpp): 1.17 on frictional soil, 1.48 on cohesive soil.
+      {"sand", 0.55, 0.12, 1.17},            // loose dry sand: 0.3-0.6 / 0.1-0.15 -> ~22 deg
+      {"wet_sand", 0.65, 0.08, 1.17, true},  // compacted wet sand is firmer than loose sand -> ~29 deg
+      {"mud", 0.25, 0.18, 1.48},             // 0.1-0.3 / 0.1-0.25 -> ~4 deg
       {"grass", 0.45, 0.06},    // dry grass 0.35-0.5 / 0.05-0.08 -> ~21 deg
       {"rock", 0.80, 0.03},     // dry rock, close to asphalt -> ~38 deg
       {"wet_rock", 0.20, 0.03}, // wet or algae rock 0.1-0.3 -> ~10 deg

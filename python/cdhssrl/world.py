@@ -20,6 +20,9 @@ Domain = _w.Domain
 Material = _w.Material
 GridGeometry = _w.GridGeometry
 material_table = _w.material_table
+#: Steepest slope (rad) the best mode climbs on a material at a water depth (the cost
+#: map's lethal-slope rule): ``climbable_slope(material, depth, RobotParams().modes)``.
+climbable_slope = _w.climbable_slope
 
 #: Domain codes used in every domain grid.
 WATER, TRANSITION, LAND = 0, 1, 2
@@ -124,5 +127,6 @@ __all__ = [
     "TRANSITION",
     "Terrain",
     "WATER",
+    "climbable_slope",
     "material_table",
 ]

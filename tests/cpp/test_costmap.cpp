@@ -73,6 +73,48 @@ TEST(CostMap, SlopeLethalAboveTractionLimit) {
   }
 }
 
+TEST(CostMap, ClimbableSlopeIsTheBestModes) {
+  // A 3 deg mud bank is beyond the reference track's limit atan(0.25 - 0.18) = 4.0 deg
+  // only by a hair; the climbing mode (transition: 0.85 x fin gain 1.48 on mud) climbs
+  // atan(0.25 x 1.258 - 0.18) = 7.7 deg, so 6 deg mud is passable and 9 deg lethal. With
+  // transition's old configuration (0.85, no fin gain) the best mode on mud is land (4.0):
+  // the 6 deg slope becomes lethal. On wet sand (saturated) land keeps only 0.5 mu, so the
+  // best mode is transition: atan(0.65 x 0.9945 - 0.08) = 29.5 deg.
+  auto slope_map = [](double deg, MaterialId mat, const CostMapParams& p) {
+    const double g = std::tan(deg * M_PI / 180.0);
+    GridD e(5, 5);
+    for (int iy = 0; iy < 5; ++iy)
+      for (int ix = 0; ix < 5; ++ix) e(iy, ix) = 5.0 + g * ix;
+    return CostMap(Terrain(e, 1.0, 0, 0, 0.0, GridU8::Constant(5, 5, uint8_t(mat))), p);
+  };
+  const double mud_tmax = std::atan(0.25 * 0.85 * 1.48 - 0.18);
+  const double ws_tmax = std::atan(0.65 * 0.85 * 1.17 - 0.08);
+  const CostMapParams p;
+  EXPECT_NEAR(climbable_slope(material_table()[int(MaterialId::Mud)], -1.0, p.modes), mud_tmax, 1e-12);
+  EXPECT_NEAR(climbable_slope(material_table()[int(MaterialId::WetSand)], -1.0, p.modes), ws_tmax, 1e-12);
+  EXPECT_EQ(slope_map(6.0, MaterialId::Mud, p).lethal()(2, 2), 0);
+  EXPECT_NEAR(slope_map(6.0, MaterialId::Mud, p).slope_cost()(2, 2), std::pow(6.0 * M_PI / 180.0 / mud_tmax, 2), 1e-9);
+  EXPECT_EQ(slope_map(9.0, MaterialId::Mud, p).lethal()(2, 2), 1);
+  EXPECT_EQ(slope_map(29.0, MaterialId::WetSand, p).lethal()(2, 2), 0);
+  EXPECT_EQ(slope_map(30.0, MaterialId::WetSand, p).lethal()(2, 2), 1);
+  CostMapParams old = p;
+  old.modes[1] = ModeConfig{0.6, 0.85, 1.0, 1.5};  // no fin engagement
+  EXPECT_EQ(slope_map(6.0, MaterialId::Mud, old).lethal()(2, 2), 1);
+  // A bad mode is named.
+  CostMapParams bad = p;
+  bad.modes[2].fin_engagement = 2.0;
+  EXPECT_THROW(
+      {
+        try {
+          bad.validate();
+        } catch (const std::invalid_argument& e) {
+          EXPECT_NE(std::string(e.what()).find("modes[land].fin_engagement"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      std::invalid_argument);
+}
+
 TEST(CostMap, ObstacleInflationFollowsNav2Law) {
   const int n = 21;
   const double res = 0.05;

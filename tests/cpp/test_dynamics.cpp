@@ -322,24 +322,27 @@ std::shared_ptr<const Terrain> beach(double deg) {
 }
 }  // namespace
 
-TEST(Events, GroundsInTheShallowsInWaterModeButClimbsOutInLandMode) {
+TEST(Events, GroundsInTheShallowsInWaterAndLandModeButClimbsOutInTransitionMode) {
   // Water mode: traction 0.5 mu = 0.275 < tan(12 deg) + f_r = 0.33, so the tracks cannot
-  // climb the beach and the paddles lose immersion: stuck in the shallows.
+  // climb the beach and the paddles lose immersion: stuck in the shallows. Land mode: the
+  // submerged sand is wet soil, 0.5 mu as well. Transition mode: 0.85 x 1.17 (the fin
+  // gain on sand) mu - f_r = 0.43 > tan(12 deg): out of the water.
   const double deg = 12.0;
   for (const char* be : kBackends) {
-    Simulator s(beach(deg), RobotParams(), config(be));
-    s.reset(6.0, 3.0, 0.0, Mode::Water);
-    int grounded_at = -1;
-    for (int i = 0; i < 600 && grounded_at < 0; ++i)
-      if (s.step(1.0, 0.0).grounding) grounded_at = i;
-    ASSERT_GE(grounded_at, 0) << be;
-    const StepInfo& info = s.last_info();
-    EXPECT_TRUE(info.wet && info.ground_contact) << be;
-    EXPECT_LT(std::hypot(s.state().body.vx, s.state().body.vy), 0.05) << be;
-    EXPECT_GE(s.state().grounded_time, 2.0 - 1e-9) << be;
-    // Land mode: full traction 0.55 - 0.12 = 0.43 > tan(12 deg): out of the water.
+    for (Mode stuck : {Mode::Water, Mode::Land}) {
+      Simulator s(beach(deg), RobotParams(), config(be));
+      s.reset(6.0, 3.0, 0.0, stuck);
+      int grounded_at = -1;
+      for (int i = 0; i < 600 && grounded_at < 0; ++i)
+        if (s.step(1.0, 0.0).grounding) grounded_at = i;
+      ASSERT_GE(grounded_at, 0) << be << " " << mode_name(stuck);
+      const StepInfo& info = s.last_info();
+      EXPECT_TRUE(info.wet && info.ground_contact) << be;
+      EXPECT_LT(std::hypot(s.state().body.vx, s.state().body.vy), 0.05) << be;
+      EXPECT_GE(s.state().grounded_time, 2.0 - 1e-9) << be;
+    }
     Simulator l(beach(deg), RobotParams(), config(be));
-    l.reset(6.0, 3.0, 0.0, Mode::Land);
+    l.reset(6.0, 3.0, 0.0, Mode::Transition);
     bool grounded = false;
     for (int i = 0; i < 500; ++i) grounded = grounded || l.step(1.0, 0.0).grounding;
     EXPECT_FALSE(grounded) << be;
@@ -591,4 +594,134 @@ TEST(BadInput, ErrorsNameTheArgument) {
   double out[2 * kRecordSize];
   EXPECT_THROW(b.step(actions, nullptr, out), std::invalid_argument);
   EXPECT_THROW(b.at(2), std::out_of_range);
+}
+
+// ---------------------------------------------------------------------------------
+// Canonical patches: each mode wins in its own domain (DESIGN.md "Domains and modes";
+// docs/architecture.md, "Commands and modes", the canonical-patch table).
+
+namespace {
+// A shore along x: the bed at -0.6 m for x < 8 m, then rising at `deg` to `top`; `lower`
+// below the swash height 0.25 m (the generator's wet band), `upper` above it.
+std::shared_ptr<const Terrain> shore(double deg, MaterialId lower, MaterialId upper, double top, double res, int nx) {
+  const int ny = 40;
+  GridD e(ny, nx);
+  GridU8 m(ny, nx);
+  for (int iy = 0; iy < ny; ++iy)
+    for (int ix = 0; ix < nx; ++ix) {
+      const double z = std::min(top, -0.6 + std::tan(deg * kDeg) * std::max(0.0, (ix + 0.5) * res - 8.0));
+      e(iy, ix) = z;
+      m(iy, ix) = static_cast<std::uint8_t>(z < 0.25 ? lower : upper);
+    }
+  return std::make_shared<const Terrain>(e, res, 0.0, 0.0, 0.0, m);
+}
+
+struct PatchRun {
+  double dx = 0.0;        // progress along +x (m)
+  double z = 0.0;         // final height of the centre of mass (m)
+  double speed = 0.0;     // final horizontal speed (m/s)
+  double energy = 0.0;    // track energy (J)
+  bool grounded = false;  // a grounding event occurred
+};
+
+// Full forward command for n control steps in a fixed mode (no switching).
+PatchRun drive_patch(std::shared_ptr<const Terrain> t, const char* be, Mode mode, double x0, double y0, int n) {
+  Simulator s(std::move(t), RobotParams(), config(be));
+  s.reset(x0, y0, 0.0, mode);
+  PatchRun r;
+  for (int i = 0; i < n; ++i) r.grounded = s.step(1.0, 0.0).grounding || r.grounded;
+  const SimState st = s.state();
+  r.dx = st.body.x - x0;
+  r.z = st.body.z;
+  r.speed = std::hypot(st.body.vx, st.body.vy);
+  r.energy = st.energy;
+  return r;
+}
+
+// First-principles traction limits: tan(theta_max) = mu eta - f_r with the mode's mu
+// multiplier eta written out from the documented preset (architecture.md): water 0.5 on
+// every ground; transition 0.85 x the Reece fin gain (1.17 sand, 1.48 mud), land 1.0, x 0.5
+// on wet soil.
+double limit_deg(double mu, double eta, double fr) { return std::atan(std::max(0.0, mu * eta - fr)) / kDeg; }
+}  // namespace
+
+TEST(CanonicalPatches, WaterModeSwimsFastest) {
+  for (const char* be : kBackends) {
+    double dx[3];
+    for (int k = 0; k < 3; ++k) dx[k] = drive_patch(flat(-2.0, 100), be, static_cast<Mode>(k), 3.0, 7.5, 600).dx;  // 30 s
+    // Swim speeds are the thrust/damping equilibria (water 0.46, transition 0.32, land
+    // 0.31 m/s): water clearly first, transition (fins out, 1.0 m/s belts, 1.5 gear)
+    // ahead of land (fins folded, 0.35 of the thrust).
+    EXPECT_GT(dx[0], 1.25 * dx[1]) << be;
+    EXPECT_GT(dx[1], 1.03 * dx[2]) << be;
+  }
+}
+
+TEST(CanonicalPatches, TransitionModeClimbsTheWetSandForeshore) {
+  const Material& ws = material_table()[static_cast<int>(MaterialId::WetSand)];
+  // Water and land: 0.5 mu on wet sand -> 13.8 deg; transition 0.85 x 1.17 -> 29.5 deg.
+  ASSERT_LT(limit_deg(ws.friction, 0.5, ws.rolling_resistance), 15.0);
+  ASSERT_GT(limit_deg(ws.friction, 0.85 * 1.17, ws.rolling_resistance), 25.0);
+  for (const char* be : kBackends) {
+    for (double deg : {15.0, 20.0}) {
+      auto t = shore(deg, MaterialId::WetSand, MaterialId::Sand, 1.0, 0.1, 300);
+      // 25 s from afloat 2 m off the toe of the foreshore.
+      const PatchRun tr = drive_patch(t, be, Mode::Transition, 6.0, 2.0, 500);
+      EXPECT_GT(tr.z, 0.9) << be << " " << deg;  // on the berm (top 1.0 m)
+      for (Mode m : {Mode::Water, Mode::Land}) {
+        const PatchRun o = drive_patch(t, be, m, 6.0, 2.0, 500);
+        EXPECT_LT(o.z, 0.25 + 0.09) << be << " " << deg << " " << mode_name(m);  // still on the wet sand
+        EXPECT_LT(o.speed, 0.05) << be << " " << deg << " " << mode_name(m);    // stalled
+        EXPECT_LT(o.dx, 0.5 * tr.dx) << be << " " << deg << " " << mode_name(m);
+      }
+    }
+  }
+}
+
+TEST(CanonicalPatches, TransitionModeClimbsTheMudBankOutOfTheWater) {
+  const Material& mud = material_table()[static_cast<int>(MaterialId::Mud)];
+  // Under water the mud is wet soil: land 0.5 mu and water 0.5 mu fall below f_r (no
+  // traction margin at all); transition 0.85 x 1.48 climbs 7.7 deg.
+  ASSERT_EQ(limit_deg(mud.friction, 0.5, mud.rolling_resistance), 0.0);
+  ASSERT_GT(limit_deg(mud.friction, 0.85 * 1.48, mud.rolling_resistance), 6.0);
+  for (const char* be : kBackends) {
+    // A 3 deg mud bank from 0.6 m deep to 0.4 m above the water (the generator's river
+    // and lagoon banks, mud up to the top); 50 s from afloat.
+    auto t = shore(3.0, MaterialId::Mud, MaterialId::Mud, 0.4, 0.2, 250);
+    const PatchRun tr = drive_patch(t, be, Mode::Transition, 6.0, 4.0, 1000);
+    EXPECT_GT(tr.z, 0.4) << be;  // over the top of the bank
+    EXPECT_FALSE(tr.grounded) << be;
+    for (Mode m : {Mode::Water, Mode::Land}) {
+      const PatchRun o = drive_patch(t, be, m, 6.0, 4.0, 1000);
+      EXPECT_TRUE(o.grounded) << be << " " << mode_name(m);  // stuck in the shallows
+      EXPECT_LT(o.z, 0.1) << be << " " << mode_name(m);
+      // They swim up the shallows to where the hull grounds (depth ~ the draft, ~10 m up
+      // the bank) and stop; transition mode goes on over the 7.6 m of dry bank.
+      EXPECT_GT(tr.dx, o.dx + 5.0) << be << " " << mode_name(m);
+    }
+  }
+}
+
+TEST(CanonicalPatches, LandModeIsFastestOnDryGrassAndClimbsItBest) {
+  const Material& grass = material_table()[static_cast<int>(MaterialId::Grass)];
+  // Grass is firm ground (no fin gain): land 1.0 mu -> 21.3 deg, transition 0.85 -> 17.9,
+  // water 0.5 -> 9.4.
+  ASSERT_LT(limit_deg(grass.friction, 0.5, grass.rolling_resistance), 12.0);
+  ASSERT_GT(limit_deg(grass.friction, 0.85, grass.rolling_resistance), 12.0);
+  for (const char* be : kBackends) {
+    // Flat dry grass, 10 s: land at its 1.5 m/s belt cap; transition's climbing gear caps
+    // it at 1.0 m/s; water mode's belts run at 1.5 m/s too (a tie on the flat).
+    PatchRun f[3];
+    for (int k = 0; k < 3; ++k) f[k] = drive_patch(flat(0.5, 80), be, static_cast<Mode>(k), 3.0, 10.0, 200);
+    EXPECT_NEAR(f[2].speed, 1.5, 0.03) << be;
+    EXPECT_GT(f[2].dx, 1.3 * f[1].dx) << be;
+    EXPECT_GE(f[2].dx, 0.99 * f[0].dx) << be;
+    // A 12 deg dry grass slope, 10 s: land fastest, transition slower, water stalls.
+    auto t = ramp(12.0, static_cast<int>(MaterialId::Grass), 4.0, 0.5, false, 40, 300);
+    PatchRun r[3];
+    for (int k = 0; k < 3; ++k) r[k] = drive_patch(t, be, static_cast<Mode>(k), 3.0, 2.0, 200);
+    EXPECT_GT(r[2].dx, 1.3 * r[1].dx) << be;
+    EXPECT_GT(r[1].dx, 2.0 * r[0].dx) << be;
+    EXPECT_LT(r[0].speed, 0.05) << be;
+  }
 }

@@ -6,6 +6,7 @@
 
 #include "cdhssrl/cost_values.hpp"
 #include "cdhssrl/grid.hpp"
+#include "cdhssrl/robot.hpp"
 #include "cdhssrl/terrain.hpp"
 
 namespace cdhssrl {
@@ -31,10 +32,20 @@ struct CostMapParams {
   double inflation_radius = 0.55;   ///< Nav2 default inflation radius (m)
   double cost_scaling_factor = 10.0;///< Nav2 default exponential decay rate k (1/m)
   double traction_ref = 0.82;  ///< mu - f_r of the best material (asphalt): F = 0 there
+  /// The robot's modes (RobotParams::modes of the preset): a cell's climbable slope is
+  /// the best mode's, atan(max_k mu eta_k - f_r) (climbable_slope).
+  std::array<ModeConfig, 3> modes = RobotParams().modes;
 
   /// @brief Throws std::invalid_argument naming the first bad field.
   void validate() const;
 };
+
+/// @brief Steepest slope (rad) some mode climbs on ground of material `m` at water depth
+/// `depth` (m; > 0 under water, where soil is wet): atan(max over modes of
+/// mu ModeConfig::traction(fin_gain, wet soil) - f_r), 0 when no mode's traction exceeds
+/// the rolling resistance. The tan(theta_max) ~= mu - f_r rule of REFERENCE.md
+/// ("Tracked vehicles") with each mode's traction multiplier.
+double climbable_slope(const Material& m, double depth, const std::array<ModeConfig, 3>& modes);
 
 /// @brief The fused cost map G = alpha D + beta S + delta F + eta O over a terrain.
 ///
@@ -46,7 +57,8 @@ struct CostMapParams {
 ///    where the tracks lose ground contact before the hull floats; exp(-(depth -
 ///    float_depth) / deep_decay) once floating.
 ///  - S = (theta / theta_max)^2 where the robot is on the ground (depth < float_depth),
-///    theta_max = atan(mu - f_r) of the cell's material; lethal when theta >= theta_max;
+///    theta_max = climbable_slope(material, depth, modes): the best mode's traction
+///    limit on the cell's ground; lethal when theta >= theta_max;
 ///    0 when floating.
 ///  - F = clamp(1 - (mu - f_r) / traction_ref, 0, 1) on the ground; 0 when floating.
 ///  - O = 1 within robot_radius r of an obstacle cell (lethal), exp(-k (d - r))

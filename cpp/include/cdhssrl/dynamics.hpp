@@ -8,7 +8,9 @@
 ///  - Tracks: velocity-driven belts. Each track enforces its no-slip ground speed
 ///    (TrackCommand::ground_left/right) up to a force limit per side
 ///    min(mu eta_traction N_side, F_max eta_force), mu the material friction coefficient
-///    under the track, N_side its normal load. Lateral Coulomb friction mu N resists
+///    under the track, eta_traction the mode's multiplier for that ground
+///    (ActuationGains::traction_on: firm ground, soil with the fin gain, wet soil),
+///    N_side its normal load. Lateral Coulomb friction mu N resists
 ///    sideways sliding and yawing (the yaw resistance moment M_r = mu N L / 4 for a
 ///    uniform pressure). Rolling resistance is an implicit Coulomb resistance: each
 ///    track's f_r N / 2 opposes that track's motion, so it loads surge (both tracks
@@ -99,6 +101,10 @@ class TerrainModel {
   double friction(std::uint8_t id) const { return mu_[id]; }
   /// @brief Rolling resistance coefficient of a material id.
   double rolling(std::uint8_t id) const { return fr_[id]; }
+  /// @brief Fin (tall-grouser) gain of a material id (Material::fin_gain).
+  double fin_gain(std::uint8_t id) const { return fin_[id]; }
+  /// @brief Whether a material id is saturated soil (Material::saturated).
+  bool saturated(std::uint8_t id) const { return sat_[id] != 0; }
   /// @brief Whether the water surface is one level everywhere.
   bool uniform_water() const { return uniform_water_; }
   /// @brief Whether (x, y) lies within the cell-centre extent (the ODE heightfield).
@@ -127,7 +133,8 @@ class TerrainModel {
   bool uniform_water_ = true;
   double water_level_ = 0.0;
   bool has_obstacles_ = false;
-  std::vector<double> mu_, fr_;
+  std::vector<double> mu_, fr_, fin_;
+  std::vector<std::uint8_t> sat_;
   std::vector<float> dist_;
   mutable std::once_flag ode_once_;
   mutable std::shared_ptr<OdeTerrainData> ode_;

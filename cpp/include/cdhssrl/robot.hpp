@@ -25,22 +25,44 @@ inline const char* mode_name(Mode m) {
   return "unknown";
 }
 
-/// @brief Actuation configuration of one mode: an efficiency per medium and a speed cap.
+/// @brief Actuation configuration of one mode: efficiencies per medium and a speed cap.
 ///
-/// The robot swims with paddles on its tracks (grousers on the lower run). In water mode
-/// the paddle fins are deployed and the belt tension is slackened for paddling; in land
-/// mode the fins fold flat, leaving only the short grousers; the transition mode is a
-/// climbing configuration (fins half out, low gear). The efficiencies multiply:
+/// The robot swims with paddle fins on its tracks. Water mode: fins deployed, belts
+/// slackened for paddling, high gear. Transition mode ("tracks and paddles together"):
+/// fins deployed, belts tensioned, climbing gear; the fins paddle and, on soil, bite like
+/// tall grousers. Land mode: fins folded flat onto the belt, only its 14 mm grousers
+/// remain. docs/architecture.md ("Commands and modes") sources every value. The fields:
 ///  - swim_efficiency: the paddling thrust (fraction of the deployed-fin paddle area);
-///  - traction_efficiency: the longitudinal ground friction coefficient of the tracks;
+///  - traction_efficiency: the longitudinal ground friction coefficient of the tracks on
+///    firm, dry ground (the material table's mu is the reference track's: 1);
+///  - speed_cap: the belt speed limit (m/s);
 ///  - force_gain: the track force limit (gear ratio);
-///  - speed_cap: the belt speed limit (m/s).
+///  - fin_engagement: the share of the material's fin gain (Material::fin_gain) the mode
+///    realises on soil: 1 with fins out on tensioned belts, 0 with fins folded or belts
+///    slack (they ratchet over the sprocket before the fins can shear the soil);
+///  - wet_soil_traction: multiplier on wet soil (saturated, or any soil under water).
 struct ModeConfig {
   double swim_efficiency = 1.0;      ///< paddle thrust multiplier in [0, 1]
-  double traction_efficiency = 1.0;  ///< ground traction (mu) multiplier in [0, 1]
+  double traction_efficiency = 1.0;  ///< ground traction (mu) multiplier on firm dry ground, [0, 1]
   double speed_cap = 1.5;            ///< belt speed limit in this mode (m/s)
   double force_gain = 1.0;           ///< track force limit multiplier (gear ratio)
+  double fin_engagement = 0.0;       ///< share of the fin gain realised on soil, [0, 1]
+  double wet_soil_traction = 1.0;    ///< traction multiplier on wet soil, [0, 1]
+
+  /// @brief Multiplier of the material's mu for this mode: traction_efficiency x
+  /// (1 + fin_engagement (fin_gain - 1)) x (wet_soil_traction on wet soil).
+  /// @param fin_gain Material::fin_gain of the ground (> 1: soil).
+  /// @param wet_soil whether the ground is wet soil (saturated, or soil under water).
+  double traction(double fin_gain, bool wet_soil) const {
+    return traction_efficiency * (1.0 + fin_engagement * (fin_gain - 1.0)) * (wet_soil ? wet_soil_traction : 1.0);
+  }
 };
+
+/// @brief Whether ground is wet soil: soil (fin_gain > 1) that is saturated or under
+/// water (depth > 0).
+inline bool wet_soil(double fin_gain, bool saturated, double depth) {
+  return fin_gain > 1.0 && (saturated || depth > 0.0);
+}
 
 /// @brief Parameters of the tracked amphibious robot, preset to a Jackal-sized platform.
 ///
@@ -136,14 +158,21 @@ struct RobotParams {
   double vertical_damping_ratio = 0.5;
 
   // ---- modes -----------------------------------------------------------------------
-  /// Per-mode actuation (index = Mode). Water: fins deployed (swim 1.0), belts slack
-  /// (traction 0.5). Transition: fins half out (swim 0.6), firm belts (traction 0.85),
-  /// climbing gear 1.5:1 (force x 1.5, belt speed cap 1.5 / 1.5 = 1.0 m/s). Land: fins
-  /// folded, only the 0.014 m grousers paddle (swim 0.35 = 0.014 / 0.04), full traction.
+  /// Per-mode actuation (index = Mode); docs/architecture.md ("Commands and modes")
+  /// gives the derivations.
+  ///  - Water: fins deployed (swim 1.0), belts slack (traction 0.5, and the slack belts
+  ///    ratchet before the fins can shear soil: fin engagement 0), high gear.
+  ///  - Transition: fins deployed (swim 1.0) on tensioned belts (fin engagement 1: the
+  ///    material's Reece fin gain, 1.17 on sand, 1.48 on mud), climbing gear 1.5:1 (force
+  ///    x 1.5, belt speed cap 1.5 / 1.5 = 1.0 m/s); on firm ground the belt bears on the
+  ///    fin tips (traction 0.85).
+  ///  - Land: fins folded (swim 0.35 = 0.014 / 0.04, the grousers' share of the fin
+  ///    height), full traction on dry ground; on wet soil the folded fins fill the
+  ///    grouser spaces and the belt face clogs and skids on the slurry (wet soil x 0.5).
   std::array<ModeConfig, 3> modes = {{
-      {1.0, 0.50, 1.5, 1.0},   // water
-      {0.6, 0.85, 1.0, 1.5},   // transition
-      {0.35, 1.00, 1.5, 1.0},  // land
+      {1.0, 0.50, 1.5, 1.0, 0.0, 1.0},   // water
+      {1.0, 0.85, 1.0, 1.5, 1.0, 1.0},   // transition
+      {0.35, 1.00, 1.5, 1.0, 0.0, 0.5},  // land
   }};
   /// Reconfiguration time of a mode change (s): a fin/belt actuator stroke of 1.5 s.
   double reconfig_time = 1.5;
@@ -232,6 +261,12 @@ struct ActuationGains {
   double traction = 1.0;    ///< longitudinal ground friction multiplier
   double force = 1.0;       ///< track force limit multiplier
   double speed_cap = 1.5;   ///< belt speed limit (m/s)
+  double fin = 0.0;         ///< fin engagement on soil (ModeConfig::fin_engagement)
+  double wet_soil = 1.0;    ///< traction multiplier on wet soil (ModeConfig::wet_soil_traction)
+  /// @brief mu multiplier on a ground (ModeConfig::traction with these gains).
+  double traction_on(double fin_gain, bool wet) const {
+    return traction * (1.0 + fin * (fin_gain - 1.0)) * (wet ? wet_soil : 1.0);
+  }
 };
 
 /// @brief The reconfiguration state machine.

@@ -19,8 +19,21 @@ struct Material {
   std::string name;            ///< short name
   double friction = 0.6;       ///< Coulomb friction coefficient mu of track on ground
   double rolling_resistance = 0.05;  ///< rolling resistance coefficient f_r
-  /// @brief Traction-limited climbable slope (rad): tan(theta_max) ~= mu - f_r.
+  /// Thrust gain of tall grousers (the deployed paddle fins, 40 mm) over the belt's
+  /// 14 mm grousers on this ground: 1 on surfaces the fins cannot dig into; > 1 on soil,
+  /// from Reece's grouser formula (Wong, "Theory of Ground Vehicles", ch. 2): frictional
+  /// soil (sand) 1 + 0.64 (h/b) acot(h/b) -> 1.354 / 1.157 = 1.17, cohesive soil (mud)
+  /// 1 + 2 h / b -> 2.0 / 1.35 = 1.48, b = 0.08 m track width. A value > 1 marks soil.
+  double fin_gain = 1.0;
+  /// Saturated soil (the swash zone's wet sand): wet even above the water line. Any soil
+  /// (fin_gain > 1) under water is wet too; see ModeConfig::wet_soil_traction.
+  bool saturated = false;
+  /// @brief Traction-limited climbable slope (rad) of the reference track (traction
+  /// efficiency 1): tan(theta_max) ~= mu - f_r. A mode's own limit scales mu by its
+  /// traction (ModeConfig::traction); the cost map uses the best mode's.
   double max_slope() const;
+  /// @brief Whether the fins dig into it (soil: fin_gain > 1).
+  bool soil() const { return fin_gain > 1.0; }
 };
 
 /// @brief Material ids used across the project (index into material_table()).
