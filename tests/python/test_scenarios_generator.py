@@ -9,7 +9,8 @@ from cdhssrl.costmap import build_cost_map
 from cdhssrl.materials import GRASS, MUD, ROCK, SAND, WET_ROCK, WET_SAND
 from cdhssrl.morphology import border_components, component_sizes, label
 from cdhssrl.scenarios import KINDS, Scene, generate, option_defaults
-from cdhssrl.world import LAND, WATER, Terrain, material_table
+from cdhssrl.sim import RobotParams
+from cdhssrl.world import LAND, WATER, Terrain, climbable_slope, material_table
 
 SIZE = (120, 120)  # 60 x 60 m at 0.5 m
 
@@ -119,16 +120,31 @@ def test_beach_slopes_in_range() -> None:
         assert 8.0 <= lo and hi <= 23.0
 
 
-def test_mud_banks_stay_climbable() -> None:
-    # bank_slope 3 deg is below mud's traction limit (4 deg): the banks must not turn lethal
-    mud_limit = np.degrees(material_table()[MUD].max_slope)
+def test_mud_banks_stay_climbable_in_the_right_mode() -> None:
+    # bank_slope 3 deg. Under water (the shallows, where the mode rule selects transition)
+    # the mud is wet soil: land and water mode keep 0.5 mu = 0.125 < f_r 0.18 and cannot
+    # climb it at all; transition mode's fins give 0.85 x 1.48 mu: atan(0.3145 - 0.18) =
+    # 7.7 deg. Above water (drained mud, land mode beyond the shore band) land mode climbs
+    # atan(0.25 - 0.18) = 4.0 deg. The cost map's lethal slope is the best mode's, so the
+    # banks must not be lethal.
+    mud = material_table()[MUD]
+    wet_limit = np.degrees(np.arctan(mud.friction * 0.85 * 1.48 - mud.rolling_resistance))
+    dry_land_limit = np.degrees(np.arctan(mud.friction - mud.rolling_resistance))
+    modes = RobotParams().modes
+    assert modes[2].traction(mud.fin_gain, True) * mud.friction < mud.rolling_resistance  # land, wet mud
+    assert np.degrees(climbable_slope(mud, 0.05, modes)) == pytest.approx(wet_limit, abs=1e-9)
     for seed in (0, 1):
         s = generate("lagoon", size=SIZE, seed=seed, rock_density=0.0, piers=0)
         t = s.terrain
         bank = (s.layers["body"] == 1) & (t.depth < 0.25) & (s.layers["shore_distance"] < 7.0)
         assert bank.sum() > 500 and (t.materials[bank] == MUD).mean() > 0.95
-        steep = np.degrees(t.slope)[bank] >= mud_limit
-        assert steep.mean() < 0.005
+        slope = np.degrees(t.slope)
+        wet, dry = bank & (t.depth > 0), bank & (t.depth <= 0)
+        assert wet.sum() > 50 and dry.sum() > 300
+        assert (slope[wet] >= wet_limit).mean() < 0.005
+        assert (slope[dry] >= dry_land_limit).mean() < 0.005
+        cm = build_cost_map(t)
+        assert ((cm.lethal_reasons[bank] & 2) > 0).mean() < 0.005
 
 
 def test_default_beaches_include_lethal_slopes(scenes) -> None:
