@@ -5,8 +5,10 @@ mismatches reported in docs/benchmarks.md ("Reference controller", "Why episodes
 
 Each option patches how the episodes are built, in this process only:
 
-- ``--transition-traction X``: the transition (climbing) mode's traction efficiency
-  (preset 0.85; land mode has 1.0), through the environment's ``robot`` argument.
+- ``--transition-traction X``: the transition (climbing) mode's traction efficiency on
+  firm ground (preset 0.85; land mode has 1.0; on soil it is multiplied by the material's
+  fin gain, docs/architecture.md "Commands and modes"), through the environment's
+  ``robot`` argument (the cost map keeps the preset modes).
 - ``--mud-to ID``: every mud cell (material 2) of the procedural worlds becomes material ID
   (1 = wet sand) before the cost map is built.
 - ``--inscribed-radius R``: the cost map's lethal obstacle radius (preset 0.215 m, measured
