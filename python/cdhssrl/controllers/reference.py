@@ -75,7 +75,8 @@ Per control step (20 Hz):
    mode that suits the domain under the robot, from the observation's ``domain``
    one-hot), so both settings drive the robot identically; ``"depth"`` engages the
    transition (climbing) mode as soon as the depth probe 1 m ahead reads shallower than
-   the float depth plus ``shallow_margin``, before the tracks bear on the slope.
+   the float depth plus ``shallow_margin``, before the tracks bear on the slope, and
+   keeps it over the shore band (no earlier out of it than the domain rule).
 
 Deterministic: no random source; the same episode gives the same actions.
 """
@@ -193,7 +194,8 @@ class ReferenceParams:
     the mode that suits the domain under the robot) or ``"depth"`` (transition as soon as
     the sensed depth 1 m ahead falls below the float depth plus ``shallow_margin``, back
     to water once both probes read deeper than that, land on dry ground with dry ground
-    ahead: the climbing gear is engaged before the tracks touch the slope)."""
+    ahead beyond the shore band: the climbing gear is engaged before the tracks touch the
+    slope and kept over the wet foreshore)."""
     shallow_margin: float = 0.1
     """Depth margin (m) of the ``"depth"`` mode rule."""
 
@@ -684,7 +686,9 @@ class ReferenceController(Controller):
                 target = _WATER
         elif here > 0.0:
             target = _TRANSITION  # the shallows
-        else:  # dry ground
-            target = _TRANSITION if ahead > 0.0 else _LAND
+        else:  # dry ground: keep the climbing mode over the shore band (the domain rule's
+            # transition zone: wet sand above the water line is wet soil, where land mode
+            # keeps only half its traction) and while water lies ahead
+            target = _TRANSITION if ahead > 0.0 or domain == _TRANSITION else _LAND
         self._mode_target = target
         return target
