@@ -48,7 +48,7 @@ GOAL_EPISODE = 850
 #: crossdomain multi_transition (water-land-water): the follower reaches the goal (planar).
 MULTI_EPISODE = 850
 #: crossdomain water_to_land: the follower grounds on the shore (planar).
-GROUNDING_EPISODE = 836
+GROUNDING_EPISODE = 842
 #: BARN world: driving straight ahead hits a cylinder.
 BARN_EPISODE = 1
 #: WaterNav: starts in water.
