@@ -17,6 +17,9 @@ Each option patches how the episodes are built, in this process only:
   edge) are filled in the procedural worlds (a 3 x 3 morphological closing).
 - ``--mode-rule depth``: the controller requests the mode itself (``mode_control="agent"``)
   with its depth look-ahead rule instead of the environment's domain rule.
+- ``--mode-rule water_land``: the depth rule without the transition mode: water mode
+  while afloat, land mode as soon as the depth rule would engage transition (the "water
+  straight to land" rule).
 
 Example:
     python benchmarks/reference_whatif.py --benchmark crossdomain --transition-traction 1.0
@@ -82,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mud-to", type=int, default=None)
     ap.add_argument("--inscribed-radius", type=float, default=None)
     ap.add_argument("--close-gaps", action="store_true")
-    ap.add_argument("--mode-rule", default=None, choices=("domain", "depth"))
+    ap.add_argument("--mode-rule", default=None, choices=("domain", "depth", "water_land"))
     args = ap.parse_args(argv)
     if args.mud_to is not None or args.close_gaps:
         _patch_generate(args.mud_to, args.close_gaps)
@@ -98,7 +101,15 @@ def main(argv: list[str] | None = None) -> int:
     ctrl_kwargs = {}
     if args.mode_rule is not None:
         env_kwargs["mode_control"] = "agent"
-        ctrl_kwargs["mode_rule"] = args.mode_rule
+        ctrl_kwargs["mode_rule"] = "depth" if args.mode_rule == "water_land" else args.mode_rule
+        if args.mode_rule == "water_land":
+            depth_rule = ReferenceController._mode_request
+
+            def water_land(self, o, domain):
+                m = depth_rule(self, o, domain)
+                return 2 if m == 1 else m  # transition -> land
+
+            ReferenceController._mode_request = water_land
     n = min(args.episodes, len(episode_ids(args.benchmark, args.split)))
     logs = evaluate(lambda: ReferenceController(**ctrl_kwargs), args.benchmark, split=args.split, episodes=n,
                     dynamics=args.dynamics, **env_kwargs)
