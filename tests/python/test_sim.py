@@ -295,6 +295,21 @@ def test_command_law_and_robot_params() -> None:
         q.validate()
 
 
+def test_mode_traction_per_ground() -> None:
+    # eta = traction_efficiency (1 + fin_engagement (fin_gain - 1)) (x wet_soil_traction on wet soil)
+    water, transition, land = RobotParams().modes
+    assert transition.traction(1.48, False) == pytest.approx(0.85 * 1.48)
+    assert transition.traction(1.17, True) == pytest.approx(0.85 * 1.17)
+    assert land.traction(1.17, False) == pytest.approx(1.0) and land.traction(1.17, True) == pytest.approx(0.5)
+    assert water.traction(1.48, True) == pytest.approx(0.5)
+    c = ModeConfig(1.0, 0.8, 1.0, 1.5, fin_engagement=0.5, wet_soil_traction=0.6)
+    assert c.traction(1.4, True) == pytest.approx(0.8 * 1.2 * 0.6)
+    q = RobotParams()
+    q.set_mode_config(Mode.LAND, ModeConfig(0.35, 1.0, 1.5, 1.0, wet_soil_traction=1.5))
+    with pytest.raises(ValueError, match=r"modes\[land\]\.wet_soil_traction"):
+        q.validate()
+
+
 def test_bad_input_raises_value_error_naming_the_argument() -> None:
     t = flat(0.0, 20)
     with pytest.raises(ValueError, match="backend"):
