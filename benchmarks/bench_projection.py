@@ -85,6 +85,108 @@ def bench_batch(probs, n, reps, max_rows=16):
     return stats(per_env)
 
 
+class _InnerTimer:
+    """Times the wrapped environment's own step, so the wrapper's overhead is the outer
+    step time minus this (both measured in the same run, on the same steps)."""
+
+    def __init__(self):
+        self.t = 0.0
+
+    def wrap_single(self, env):
+        import gymnasium as gym
+
+        timer = self
+
+        class Inner(gym.Wrapper):
+            def step(self, action):
+                t = time.perf_counter()
+                r = self.env.step(action)
+                timer.t += time.perf_counter() - t
+                return r
+
+        return Inner(env)
+
+    def wrap_vec(self, env):
+        import gymnasium as gym
+
+        timer = self
+
+        class InnerVec(gym.vector.VectorWrapper):
+            def step(self, actions):
+                t = time.perf_counter()
+                r = self.env.step(actions)
+                timer.t += time.perf_counter() - t
+                return r
+
+        return InnerVec(env)
+
+
+def bench_env_single(steps, seed, backend):
+    """WaterNav-v0 (planar), seeded random policy, through SafetyProjection (or none):
+    per-step overhead = wrapped step - inner env step, and the status counts."""
+    import gymnasium as gym
+
+    import cdhssrl.envs  # noqa: F401
+    from cdhssrl.safety import RandomPolicy, SafetyProjection
+
+    timer = _InnerTimer()
+    inner = timer.wrap_single(gym.make("cdhssrl/WaterNav-v0", dynamics="planar"))
+    env = inner if backend == "none" else SafetyProjection(inner, backend=backend)
+    pol = RandomPolicy(seed=seed)
+    obs, _ = env.reset(seed=seed)
+    pol.reset(env)
+    per_step, ep = [], 0
+    for _ in range(steps):
+        a = np.asarray(pol.act(obs), dtype=np.float32)
+        t_in = timer.t
+        t = time.perf_counter()
+        obs, _, term, trunc, _ = env.step(a)
+        dt = time.perf_counter() - t
+        per_step.append((dt, timer.t - t_in))
+        if term or trunc:
+            ep += 1
+            obs, _ = env.reset(seed=seed + ep)
+            pol.reset(env)
+    d = np.array(per_step)
+    over = (d[:, 0] - d[:, 1]) * 1e6
+    out = {"step_us_mean": float(d[:, 0].mean() * 1e6), "inner_us_mean": float(d[:, 1].mean() * 1e6),
+           "overhead_us_mean": float(over.mean()), "overhead_us_median": float(np.median(over)),
+           "overhead_us_p90": float(np.percentile(over, 90)), "steps": steps, "episodes": ep + 1}
+    if backend != "none":
+        out["statuses"] = dict(env.counts)
+    return out
+
+
+def bench_env_vec(n, steps, seed, backend):
+    """make_vec("water", n, planar), random commands held 10 steps, through
+    SafetyProjectionVec: per-environment overhead per step."""
+    from cdhssrl.envs import make_vec
+    from cdhssrl.safety import SafetyProjectionVec
+
+    timer = _InnerTimer()
+    inner = timer.wrap_vec(make_vec("water", n, dynamics="planar"))
+    env = SafetyProjectionVec(inner, backend=backend)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-1, 1, (n, 2))
+    over, counts = [], np.zeros(4, dtype=np.int64)
+    for k in range(steps):
+        if k % 10 == 0:
+            a = rng.uniform(-1, 1, (n, 2))
+        t_in = timer.t
+        t = time.perf_counter()
+        _, _, _, _, infos = env.step(a)
+        dt = time.perf_counter() - t
+        over.append((dt - (timer.t - t_in)) / n * 1e6)
+        counts += np.bincount(np.asarray(infos["safety_status"]), minlength=4)
+    over = np.array(over[5:])
+    from cdhssrl.safety import STATUSES
+
+    return {"overhead_us_per_env_mean": float(over.mean()), "overhead_us_per_env_median": float(np.median(over)),
+            "overhead_us_per_env_p90": float(np.percentile(over, 90)), "n": n, "steps": steps,
+            "statuses": {STATUSES[i]: int(c) for i, c in enumerate(counts)}}
+
+
 def bench_cvxpy(probs, solver, max_rows=16):
     import cvxpy as cp
 

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "cdhssrl/safety.hpp"
+#include "cdhssrl/safety_projection.hpp"
 
 namespace cdhssrl::bind {
 
@@ -32,6 +33,71 @@ py::dict rows_dict(const ConstraintSet& cs) {
   out["lo"] = lo;
   out["hi"] = hi;
   return out;
+}
+
+
+ProjectorSettings make_settings(int max_rows, double lambda_safe, std::array<double, 2> lo, std::array<double, 2> hi,
+                                std::array<double, 2> fallback, double eps, int max_iter, double tol,
+                                double active_tol) {
+  ProjectorSettings s;
+  s.max_rows = max_rows;
+  s.lambda_safe = lambda_safe;
+  s.lo = lo;
+  s.hi = hi;
+  s.fallback = fallback;
+  s.eps = eps;
+  s.max_iter = max_iter;
+  s.tol = tol;
+  s.active_tol = active_tol;
+  s.validate();
+  return s;
+}
+
+using CArr = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+const double* opt_vec2(const py::object& o, std::array<double, 2>& buf, const char* name) {
+  if (o.is_none()) return nullptr;
+  auto a = CArr::ensure(o);
+  if (!a || a.ndim() != 1 || a.shape(0) != 2) throw std::invalid_argument(std::string(name) + ": expected shape (2,)");
+  buf = {a.data()[0], a.data()[1]};
+  return buf.data();
+}
+
+py::array_t<double> vec2(const std::array<double, 2>& v) {
+  py::array_t<double> out(2);
+  out.mutable_data()[0] = v[0];
+  out.mutable_data()[1] = v[1];
+  return out;
+}
+
+// One environment's projection: the rows built and projected in one call (what the
+// gymnasium wrapper needs per step), and what its record is made of.
+struct EnvProjection {
+  ConstraintSet rows;
+  ProjectionResult res;
+  std::array<double, 2> a_raw{};
+};
+
+// The kinds of the active rows (in row order) followed by "box" when a bound binds, and
+// the largest slack (relaxed only), as projection.py's _record computes them.
+py::tuple active_summary(const EnvProjection& ep, double active_tol, const std::vector<py::str>& names) {
+  const bool solved = ep.res.status == ProjectionStatus::Projected || ep.res.status == ProjectionStatus::Relaxed;
+  py::list kinds;
+  double max_slack = 0.0;
+  if (solved) {
+    const int m = ep.rows.size();
+    for (int i = 0; i < m; ++i) {
+      const double r = ep.rows.A[2 * i] * ep.res.a[0] + ep.rows.A[2 * i + 1] * ep.res.a[1] - ep.rows.b[i];
+      if (!std::isfinite(r)) continue;
+      if (r >= -active_tol) kinds.append(names[ep.rows.kind[static_cast<size_t>(i)] & 7]);
+      if (ep.res.status == ProjectionStatus::Relaxed) max_slack = std::max(max_slack, r);
+    }
+    bool box = false;
+    for (int j = 0; j < 2; ++j)
+      box = box || ep.res.a[j] <= ep.rows.lo[j] + active_tol || ep.res.a[j] >= ep.rows.hi[j] - active_tol;
+    if (box) kinds.append(names[7]);
+  }
+  return py::make_tuple(kinds, max_slack);
 }
 
 }  // namespace
@@ -168,6 +234,223 @@ void register_safety(py::module_& m) {
                for (int ix = 0; ix < g.nx; ++ix) out.mutable_data()[iy * g.nx + ix] = s.hazard(iy, ix);
              return out;
            }, "hazard code per cell: bit 0 shore, bits 1..3 grounding in water/transition/land mode");
+
+
+  // ---- the native projection (OSQP embedded)
+  m.attr("PROJECTION_CAPACITIES") = OsqpProjector::capacities();
+  m.attr("OSQP_VERSION") = std::string(OsqpProjector::osqp_version());
+  py::class_<OsqpProjector>(m, "OsqpProjector",
+                            "Persistent OSQP safety projection of one environment (embedded OSQP; see "
+                            "cdhssrl.safety.SafetyProjector)")
+      .def(py::init([](int max_rows, double lambda_safe, std::array<double, 2> lo, std::array<double, 2> hi,
+                       std::array<double, 2> fallback, double eps, int max_iter, double tol, double active_tol) {
+             return std::make_unique<OsqpProjector>(
+                 make_settings(max_rows, lambda_safe, lo, hi, fallback, eps, max_iter, tol, active_tol));
+           }), py::arg("max_rows") = 32, py::arg("lambda_safe") = 1.0, py::arg("lo") = std::array<double, 2>{-1.0, -1.0},
+           py::arg("hi") = std::array<double, 2>{1.0, 1.0}, py::arg("fallback") = std::array<double, 2>{0.0, 0.0},
+           py::arg("eps") = 1e-5, py::arg("max_iter") = 4000, py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6)
+      .def_property_readonly("capacity", &OsqpProjector::capacity)
+      .def_property_readonly("max_rows", [](const OsqpProjector& p) { return p.settings().max_rows; })
+      .def_property_readonly("lambda_safe", [](const OsqpProjector& p) { return p.settings().lambda_safe; })
+      .def("set_lambda_safe", &OsqpProjector::set_lambda_safe, py::arg("lambda_safe"))
+      .def("project", [](OsqpProjector& p, const py::object& a_raw, const py::object& A, const py::object& b,
+                         const py::object& used, const py::object& lo, const py::object& hi) {
+             auto a = CArr::ensure(a_raw);
+             if (!a || a.ndim() != 1 || a.shape(0) != 2) throw std::invalid_argument("a_raw: expected shape (2,)");
+             auto Aa = CArr::ensure(A);
+             auto ba = CArr::ensure(b);
+             if (!Aa || Aa.ndim() != 2 || Aa.shape(1) != 2) throw std::invalid_argument("A: expected shape (m, 2)");
+             const py::ssize_t mm = Aa.shape(0);
+             if (!ba || ba.ndim() != 1 || ba.shape(0) != mm) throw std::invalid_argument("b: expected shape (m,)");
+             py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast> ua;
+             const std::uint8_t* pu = nullptr;
+             if (!used.is_none()) {
+               ua = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(used);
+               if (!ua || ua.ndim() != 1 || ua.shape(0) != mm) throw std::invalid_argument("mask: expected shape (m,)");
+               pu = ua.data();
+             }
+             std::array<double, 2> lb{}, hb{};
+             const double* plo = opt_vec2(lo, lb, "lo");
+             const double* phi = opt_vec2(hi, hb, "hi");
+             const double* pa = a.data();
+             const double* pA = Aa.data();
+             const double* pb = ba.data();
+             ProjectionResult r;
+             {
+               py::gil_scoped_release release;
+               r = p.project(pa, pA, pb, static_cast<int>(mm), pu, plo, phi);
+             }
+             return py::make_tuple(vec2(r.a), static_cast<int>(r.status), r.iterations, r.solve_time_us, r.reason);
+           }, py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("used") = py::none(), py::arg("lo") = py::none(),
+           py::arg("hi") = py::none(),
+           "(a_safe, status code, iterations, solve_time_us, reason); rows where used is 0 are ignored")
+      .def("solve", [](OsqpProjector& p, const py::object& a_raw, const py::object& G, const py::object& h,
+                       std::array<double, 2> lo, std::array<double, 2> hi) {
+             auto a = CArr::ensure(a_raw);
+             auto Ga = CArr::ensure(G);
+             auto ha = CArr::ensure(h);
+             if (!a || a.ndim() != 1 || a.shape(0) != 2) throw std::invalid_argument("a_raw: expected shape (2,)");
+             if (!Ga || Ga.ndim() != 2 || Ga.shape(1) != 2 || !ha || ha.ndim() != 1 || ha.shape(0) != Ga.shape(0))
+               throw std::invalid_argument("G, h: expected shapes (k, 2), (k,)");
+             if (Ga.shape(0) > p.settings().max_rows) throw std::invalid_argument("G: more rows than max_rows");
+             ProjectionResult r;
+             {
+               py::gil_scoped_release release;
+               r = p.solve(a.data(), Ga.data(), ha.data(), static_cast<int>(Ga.shape(0)), lo.data(), hi.data());
+             }
+             return py::make_tuple(vec2(r.a), static_cast<int>(r.status), r.reason, r.iterations);
+           }, py::arg("a_raw"), py::arg("G"), py::arg("h"), py::arg("lo"), py::arg("hi"),
+           "steps 2-4 on finite rows with a_raw infeasible: (a, status code, reason, iterations)");
+
+  py::class_<EnvProjection>(m, "EnvProjection", "One environment step's rows and projection result")
+      .def_property_readonly("A", [](const EnvProjection& e) {
+        py::array_t<double> A(std::vector<py::ssize_t>{e.rows.size(), 2});
+        std::copy(e.rows.A.begin(), e.rows.A.end(), A.mutable_data());
+        return A;
+      })
+      .def_property_readonly("b", [](const EnvProjection& e) {
+        py::array_t<double> b(e.rows.size());
+        std::copy(e.rows.b.begin(), e.rows.b.end(), b.mutable_data());
+        return b;
+      })
+      .def_property_readonly("kind", [](const EnvProjection& e) {
+        py::array_t<std::uint8_t> k(e.rows.size());
+        std::copy(e.rows.kind.begin(), e.rows.kind.end(), k.mutable_data());
+        return k;
+      })
+      .def_property_readonly("a_raw", [](const EnvProjection& e) { return vec2(e.a_raw); })
+      .def_property_readonly("a_safe", [](const EnvProjection& e) { return vec2(e.res.a); })
+      .def_property_readonly("status", [](const EnvProjection& e) { return static_cast<int>(e.res.status); })
+      .def_property_readonly("iterations", [](const EnvProjection& e) { return e.res.iterations; })
+      .def_property_readonly("solve_time_us", [](const EnvProjection& e) { return e.res.solve_time_us; })
+      .def_property_readonly("reason", [](const EnvProjection& e) { return e.res.reason; });
+
+  m.def("project_env", [](const SafetyConstraints& cons, const EnvCore& env, OsqpProjector& proj, double a0,
+                          double a1) {
+          if (!std::isfinite(a0) || !std::isfinite(a1))
+            throw std::invalid_argument("a_raw: must be finite (a policy bug?)");
+          auto ep = std::make_unique<EnvProjection>();
+          ep->a_raw = {a0, a1};
+          {
+            py::gil_scoped_release release;
+            cons.build(env, ep->rows);
+            if (ep->rows.size() > proj.settings().max_rows)
+              throw std::invalid_argument("A: " + std::to_string(ep->rows.size()) + " rows exceed max_rows=" +
+                                          std::to_string(proj.settings().max_rows));
+            ep->res = proj.project(ep->a_raw.data(), ep->rows);
+          }
+          static const std::vector<py::str> names = [] {
+            std::vector<py::str> v;
+            for (int k = 0; k < 8; ++k) v.emplace_back(constraint_kind_name(static_cast<ConstraintKind>(k)));
+            return v;
+          }();
+          py::tuple summ = active_summary(*ep, proj.settings().active_tol, names);
+          const int st = static_cast<int>(ep->res.status);
+          const double s0 = ep->res.a[0], s1 = ep->res.a[1];
+          return py::make_tuple(s0, s1, st, summ[0], summ[1], py::cast(std::move(ep)));
+        }, py::arg("constraints"), py::arg("env"), py::arg("projector"), py::arg("a_v"), py::arg("a_omega"),
+        "builds the env's rows and projects (a_v, a_omega) in one call (GIL released): "
+        "(a_v_safe, a_omega_safe, status code, active kinds, max slack, EnvProjection)");
+
+  py::class_<BatchOsqpProjector>(m, "BatchOsqpProjector",
+                                 "n persistent OSQP projections behind one call (GIL released, thread pool)")
+      .def(py::init([](int n, int max_rows, double lambda_safe, std::array<double, 2> lo, std::array<double, 2> hi,
+                       std::array<double, 2> fallback, double eps, int max_iter, double tol, double active_tol,
+                       int threads) {
+             return std::make_unique<BatchOsqpProjector>(
+                 n, make_settings(max_rows, lambda_safe, lo, hi, fallback, eps, max_iter, tol, active_tol), threads);
+           }), py::arg("n"), py::arg("max_rows") = 32, py::arg("lambda_safe") = 1.0,
+           py::arg("lo") = std::array<double, 2>{-1.0, -1.0}, py::arg("hi") = std::array<double, 2>{1.0, 1.0},
+           py::arg("fallback") = std::array<double, 2>{0.0, 0.0}, py::arg("eps") = 1e-5, py::arg("max_iter") = 4000,
+           py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6, py::arg("threads") = 1)
+      .def_property_readonly("n", &BatchOsqpProjector::size)
+      .def("set_lambda_safe", &BatchOsqpProjector::set_lambda_safe, py::arg("lambda_safe"))
+      .def("project", [](BatchOsqpProjector& bp, const py::object& a_raw, const py::object& A, const py::object& b,
+                         const py::object& used, const py::object& lo, const py::object& hi) {
+             const py::ssize_t n = bp.size();
+             auto a = CArr::ensure(a_raw);
+             if (!a || a.ndim() != 2 || a.shape(0) != n || a.shape(1) != 2)
+               throw std::invalid_argument("a_raw: expected shape (" + std::to_string(n) + ", 2)");
+             auto Aa = CArr::ensure(A);
+             if (!Aa || Aa.ndim() != 3 || Aa.shape(0) != n || Aa.shape(2) != 2)
+               throw std::invalid_argument("A: expected shape (" + std::to_string(n) + ", M, 2)");
+             const py::ssize_t M = Aa.shape(1);
+             auto ba = CArr::ensure(b);
+             if (!ba || ba.ndim() != 2 || ba.shape(0) != n || ba.shape(1) != M)
+               throw std::invalid_argument("b: expected shape (" + std::to_string(n) + ", " + std::to_string(M) + ")");
+             py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast> ua;
+             const std::uint8_t* pu = nullptr;
+             if (!used.is_none()) {
+               ua = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(used);
+               if (!ua || ua.ndim() != 2 || ua.shape(0) != n || ua.shape(1) != M)
+                 throw std::invalid_argument("mask: expected shape (" + std::to_string(n) + ", " + std::to_string(M) + ")");
+               pu = ua.data();
+             }
+             std::array<double, 2> lb{}, hb{};
+             const double* plo = opt_vec2(lo, lb, "lo");
+             const double* phi = opt_vec2(hi, hb, "hi");
+             py::array_t<double> out(std::vector<py::ssize_t>{n, 2});
+             py::array_t<std::uint8_t> status(n);
+             py::array_t<std::int64_t> iters(n);
+             py::array_t<double> times(n);
+             std::vector<std::string> reasons;
+             const double* pa = a.data();
+             const double* pA = Aa.data();
+             const double* pb = ba.data();
+             double* po = out.mutable_data();
+             std::uint8_t* ps = status.mutable_data();
+             std::int64_t* pi = iters.mutable_data();
+             double* pt = times.mutable_data();
+             {
+               py::gil_scoped_release release;
+               bp.project(pa, pA, pb, static_cast<int>(M), pu, plo, phi, po, ps, pi, pt, reasons);
+             }
+             return py::make_tuple(out, status, iters, times, reasons);
+           }, py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("used") = py::none(), py::arg("lo") = py::none(),
+           py::arg("hi") = py::none(),
+           "(a_safe (n, 2), status (n,) uint8, iterations (n,), solve_time_us (n,), reasons list)")
+      .def("build_and_project", [](BatchOsqpProjector& bp, const std::vector<const SafetyConstraints*>& cons,
+                                   const std::vector<const EnvCore*>& envs, const py::object& a_raw,
+                                   py::array_t<double, py::array::c_style>& A, py::array_t<double, py::array::c_style>& b,
+                                   py::array_t<std::uint8_t, py::array::c_style>& kind,
+                                   py::array_t<int, py::array::c_style>& count) {
+             const py::ssize_t n = bp.size();
+             if (static_cast<py::ssize_t>(cons.size()) != n || static_cast<py::ssize_t>(envs.size()) != n)
+               throw std::invalid_argument("constraints, envs: expected " + std::to_string(n) + " of each");
+             auto a = CArr::ensure(a_raw);
+             if (!a || a.ndim() != 2 || a.shape(0) != n || a.shape(1) != 2)
+               throw std::invalid_argument("a_raw: expected shape (" + std::to_string(n) + ", 2)");
+             if (b.ndim() != 2 || b.shape(0) != n) throw std::invalid_argument("b: expected an (n, M) float64 array");
+             const py::ssize_t M = b.shape(1);
+             if (A.ndim() != 3 || A.shape(0) != n || A.shape(1) != M || A.shape(2) != 2)
+               throw std::invalid_argument("A: expected an (n, M, 2) float64 array");
+             if (kind.ndim() != 2 || kind.shape(0) != n || kind.shape(1) != M)
+               throw std::invalid_argument("kind: expected an (n, M) uint8 array");
+             if (count.ndim() != 1 || count.shape(0) != n) throw std::invalid_argument("count: expected an (n,) int32 array");
+             py::array_t<double> out(std::vector<py::ssize_t>{n, 2});
+             py::array_t<std::uint8_t> status(n);
+             py::array_t<std::int64_t> iters(n);
+             py::array_t<double> times(n);
+             std::vector<std::string> reasons;
+             const double* pa = a.data();
+             double* pA = A.mutable_data();
+             double* pb = b.mutable_data();
+             std::uint8_t* pk = kind.mutable_data();
+             int* pc = count.mutable_data();
+             double* po = out.mutable_data();
+             std::uint8_t* ps = status.mutable_data();
+             std::int64_t* pi = iters.mutable_data();
+             double* pt = times.mutable_data();
+             {
+               py::gil_scoped_release release;
+               bp.build_and_project(cons.data(), envs.data(), pa, static_cast<int>(M), pA, pb, pk, pc, po, ps, pi, pt,
+                                    reasons);
+             }
+             return py::make_tuple(out, status, iters, times, reasons);
+           }, py::arg("constraints"), py::arg("envs"), py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("kind"),
+           py::arg("count"),
+           "builds every member's rows into A, b, kind, count and projects a_raw, in one call on the pool "
+           "(GIL released): (a_safe, status, iterations, solve_time_us, reasons)");
 
   m.def("build_many", [](const std::vector<const SafetyConstraints*>& cons, const std::vector<const EnvCore*>& envs,
                          py::array_t<double, py::array::c_style>& A, py::array_t<double, py::array::c_style>& b,

@@ -248,14 +248,22 @@ def test_reference_controller_through_projection_still_succeeds():
     assert ok >= 1
 
 
-def test_projection_wrapper_falls_back_on_a_broken_state(monkeypatch):
-    env = SafetyProjection(_water_env())
+@pytest.mark.parametrize("backend", ["native", "python"])
+def test_projection_wrapper_falls_back_on_a_broken_state(monkeypatch, backend):
+    from cdhssrl import _core
+
+    env = SafetyProjection(_water_env(), backend=backend)
+    assert env.projector.backend == backend
     env.reset(seed=0)
 
     def broken(*args, **kwargs):
         raise ValueError("state: non-finite robot pose or velocity")
 
-    monkeypatch.setattr(env.builder, "rows_into", broken)
+    # the native builder raises this for a non-finite robot state (safety.cpp)
+    if backend == "python":
+        monkeypatch.setattr(env.builder, "rows_into", broken)
+    else:
+        monkeypatch.setattr(_core.safety, "project_env", broken)
     _, _, _, _, info = env.step(np.array([1.0, 0.5], dtype=np.float32))
     assert info["safety"]["status"] == "fallback"
     np.testing.assert_array_equal(info["safety"]["a_safe"], [0.0, 0.0])

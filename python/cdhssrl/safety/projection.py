@@ -35,6 +35,18 @@ Caller errors raise ``ValueError`` naming the argument: ``lambda_safe`` not fini
 positive, ``lo > hi``, wrong shapes, more rows than ``max_rows``, NaN in ``a_raw``
 (a policy bug). An empty constraint set (0 rows) is the box alone.
 
+Backends: ``backend="native"`` (the default where the row capacity allows, see
+:func:`native_capacity`) runs steps 1-4 in the C++ core (``cdhssrl._core.safety``,
+``cpp/src/safety_projection.cpp``): OSQP's embedded solver, generated at build time from
+the installed osqp package for this QP's fixed shape (embedded mode 2), with the same
+settings, warm starts, statuses, polish and fallback, and the batch
+(:class:`BatchProjector`) in one call with the GIL released on a thread pool.
+``backend="python"`` is this module's osqp-package path, kept as the reference; tests
+check the two agree within 1e-6. The relaxed answer (step 3) is polished exactly too
+(:func:`_polish_soft`): the soft QP's optimum from the rows violated at the OSQP iterate,
+checked by its KKT conditions, so both backends return the exact optimum rather than
+OSQP's 1e-5-accurate iterate (which depends on the warm-start history).
+
 Implementation: one persistent OSQP problem per environment with variables
 ``z = (a_v, a_omega, s_1 .. s_M)`` for ``M = max_rows`` and constraints
 
@@ -288,6 +300,113 @@ def _polish(a_raw: np.ndarray, G: np.ndarray, h: np.ndarray, x: np.ndarray, guar
     return _enumerate_nearest(a_raw, G, h, G, h)
 
 
+def _polish_soft(a_raw: np.ndarray, G: np.ndarray, h: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 lam: float, x: np.ndarray, delta: float) -> np.ndarray | None:
+    """Exact optimum of the soft QP ``min |a - a_raw|^2 + lam sum max(0, G a - h)^2`` over
+    the box from OSQP's approximate one ``x`` (the native core does the same, step for
+    step). The objective is strictly convex and continuously differentiable, so a point
+    meeting the box's KKT conditions with the exact gradient is the optimum. Candidates:
+    the rows violated at ``x`` (``r > delta``) penalised plus every subset of the nearly
+    tight ones (``|r| <= delta``, at most 4), each coordinate near a bound free or fixed
+    at it; the first candidate passing the KKT test is returned, ``None`` if none does."""
+    a0r, a1r = float(a_raw[0]), float(a_raw[1])
+    x0, x1 = float(x[0]), float(x[1])
+    rows = [(float(G[i, 0]), float(G[i, 1]), float(h[i])) for i in range(G.shape[0])]
+    V, T = [], []
+    for i, (g0, g1, hh) in enumerate(rows):
+        r = g0 * x0 + g1 * x1 - hh
+        if r > delta:
+            if len(V) == 64:
+                return None
+            V.append(i)
+        elif r >= -delta:
+            if len(T) == 4:
+                return None
+            T.append(i)
+    lo0, lo1, hi0, hi1 = float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+    opts = []
+    for xj, lj, hj in ((x0, lo0, hi0), (x1, lo1, hi1)):
+        o = [0]
+        if xj <= lj + delta:
+            o.append(1)
+        if xj >= hj - delta:
+            o.append(2)
+        opts.append(o)
+    for mask in range(1 << len(T)):
+        H00, H01, H11, r0, r1 = 1.0, 0.0, 1.0, a0r, a1r
+        for i in V + [T[t] for t in range(len(T)) if mask & (1 << t)]:
+            g0, g1, hh = rows[i]
+            H00 += lam * g0 * g0
+            H01 += lam * g0 * g1
+            H11 += lam * g1 * g1
+            r0 += lam * hh * g0
+            r1 += lam * hh * g1
+        for f0 in opts[0]:
+            for f1 in opts[1]:
+                if f0 and f1:
+                    c0 = lo0 if f0 == 1 else hi0
+                    c1 = lo1 if f1 == 1 else hi1
+                elif f0:
+                    c0 = lo0 if f0 == 1 else hi0
+                    c1 = (r1 - H01 * c0) / H11
+                elif f1:
+                    c1 = lo1 if f1 == 1 else hi1
+                    c0 = (r0 - H01 * c1) / H00
+                else:
+                    det = H00 * H11 - H01 * H01
+                    c0 = (H11 * r0 - H01 * r1) / det
+                    c1 = (H00 * r1 - H01 * r0) / det
+                if not (math.isfinite(c0) and math.isfinite(c1)):
+                    continue
+                if c0 < lo0 - 1e-12 or c0 > hi0 + 1e-12 or c1 < lo1 - 1e-12 or c1 > hi1 + 1e-12:
+                    continue
+                c0 = min(max(c0, lo0), hi0)
+                c1 = min(max(c1, lo1), hi1)
+                d0, d1 = c0 - a0r, c1 - a1r
+                sc = 1.0 + abs(d0) + abs(d1)
+                for g0, g1, hh in rows:
+                    r = g0 * c0 + g1 * c1 - hh
+                    if r > 0.0:
+                        d0 += lam * r * g0
+                        d1 += lam * r * g1
+                        sc += lam * r * (abs(g0) + abs(g1))
+                tol = 1e-9 * sc
+                ok0 = abs(d0) <= tol if f0 == 0 else (d0 >= -tol if f0 == 1 else d0 <= tol)
+                ok1 = abs(d1) <= tol if f1 == 0 else (d1 >= -tol if f1 == 1 else d1 <= tol)
+                if ok0 and ok1:
+                    return np.array([c0, c1])
+    return None
+
+
+# --------------------------------------------------------------------------------------
+# Backends
+# --------------------------------------------------------------------------------------
+
+BACKENDS: tuple[str, ...] = ("auto", "native", "python")
+
+
+def native_capacity() -> int:
+    """The largest ``max_rows`` the native backend takes (0 without the native core)."""
+    try:
+        from .. import _core
+    except ImportError:  # pragma: no cover - the package always ships its core
+        return 0
+    caps = getattr(_core.safety, "PROJECTION_CAPACITIES", None)
+    return int(max(caps)) if caps else 0
+
+
+def _resolve_backend(backend: Any, max_rows: int) -> str:
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    cap = native_capacity()
+    if backend == "auto":
+        return "native" if max_rows <= cap else "python"
+    if backend == "native" and max_rows > cap:
+        raise ValueError(f"max_rows: {max_rows} exceeds the native backend's row capacity {cap} "
+                         "(CDHSSRL_OSQP_SHAPES at build time); use backend='python'")
+    return str(backend)
+
+
 # --------------------------------------------------------------------------------------
 # Single environment
 # --------------------------------------------------------------------------------------
@@ -298,13 +417,17 @@ class SafetyProjector:
 
     ``tol`` is the feasibility tolerance of the fast path (step 1), ``active_tol`` the
     tolerance for calling a row active, ``eps`` OSQP's ``eps_abs`` = ``eps_rel``.
-    ``counters`` counts the statuses returned.
+    ``counters`` counts the statuses returned. ``backend``: ``"native"`` (C++ core,
+    embedded OSQP), ``"python"`` (the osqp package, the reference) or ``"auto"`` (native
+    when ``max_rows <= native_capacity()``, else python); :attr:`backend` holds the one
+    in use.
     """
 
     def __init__(self, max_rows: int = 32, lambda_safe: float = 1.0,
                  lo: Sequence[float] = (-1.0, -1.0), hi: Sequence[float] = (1.0, 1.0),
                  fallback: Sequence[float] = (0.0, 0.0), eps: float = 1e-5,
-                 max_iter: int = 4000, tol: float = 1e-9, active_tol: float = 1e-6) -> None:
+                 max_iter: int = 4000, tol: float = 1e-9, active_tol: float = 1e-6,
+                 backend: str = "auto") -> None:
         if isinstance(max_rows, bool) or not isinstance(max_rows, (int, np.integer)) \
                 or max_rows < 0:
             raise ValueError(f"max_rows: expected a non-negative int, got {max_rows!r}")
@@ -325,6 +448,16 @@ class SafetyProjector:
         self.eps, self.max_iter = float(eps), int(max_iter)
         self.tol, self.active_tol = float(tol), float(active_tol)
         self.counters: dict[str, int] = {s: 0 for s in STATUSES}
+        self.backend = _resolve_backend(backend, M)
+        self._native: Any = None
+        if self.backend == "native":
+            from .. import _core
+
+            self._native = _core.safety.OsqpProjector(
+                max_rows=M, lambda_safe=self.lambda_safe, lo=tuple(self.lo), hi=tuple(self.hi),
+                fallback=tuple(self.fallback), eps=self.eps, max_iter=self.max_iter, tol=self.tol,
+                active_tol=self.active_tol)
+            return
 
         n, m = 2 + M, 2 * M + 2
         # A in CSC with an explicit, fixed pattern. Column 0: rows 0..M-1 (a_v coefs) and
@@ -392,7 +525,10 @@ class SafetyProjector:
         lam = _check_lambda(x)
         if lam != self.lambda_safe:
             self.lambda_safe = lam
-            self._push(Px=np.r_[1.0, 1.0, np.full(self.max_rows, lam)])
+            if self._native is not None:
+                self._native.set_lambda_safe(lam)
+            else:
+                self._push(Px=np.r_[1.0, 1.0, np.full(self.max_rows, lam)])
 
     def reset_counters(self) -> None:
         self.counters = {s: 0 for s in STATUSES}
@@ -403,6 +539,9 @@ class SafetyProjector:
                hi: np.ndarray) -> tuple[np.ndarray, int, str, int]:
         """Steps 2-4 on the used rows ``G a <= h`` (finite, ``a_raw`` infeasible).
         Returns ``(a, status code, reason, iterations)``."""
+        if self._native is not None:
+            x, st, reason, it = self._native.solve(a_raw, G, h, lo, hi)
+            return x, int(st), reason, int(it)
         M, k = self.max_rows, G.shape[0]
         key = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
         l_new = None
@@ -463,7 +602,10 @@ class SafetyProjector:
             status, x, it = self._run()
             iters += it
             if status in ("solved", "solved inaccurate") and np.isfinite(x[:2]).all():
-                return np.clip(x[:2], lo, hi), RELAXED, "", iters
+                a = np.clip(x[:2], lo, hi)
+                c = _polish_soft(a_raw, G, h, lo, hi, self.lambda_safe, a,
+                                 max(1e-3, 100.0 * self.eps))
+                return (a if c is None else c), RELAXED, "", iters
             self._need_reset = True
             return self._fallback(lo, hi), FALLBACK, f"solver: {status} (soft QP)", iters
         except Exception as exc:  # noqa: BLE001 - never raise in a training loop
@@ -547,6 +689,11 @@ class SafetyProjector:
                 b: np.ndarray, used: np.ndarray | None, kc: np.ndarray | None, lo: np.ndarray,
                 hi: np.ndarray, dt: float, iters: int, reason: str) -> ProjectionRecord:
         self.counters[STATUSES[st]] += 1
+        return self._make_record(st, was_safe, a, out, A, b, used, kc, lo, hi, dt, iters, reason)
+
+    def _make_record(self, st: int, was_safe: bool, a: np.ndarray, out: np.ndarray, A: np.ndarray,
+                     b: np.ndarray, used: np.ndarray | None, kc: np.ndarray | None, lo: np.ndarray,
+                     hi: np.ndarray, dt: float, iters: int, reason: str) -> ProjectionRecord:
         m = A.shape[0]
         with np.errstate(invalid="ignore"):
             r = A @ out - b if m else np.zeros(0)
@@ -579,24 +726,48 @@ class BatchProjector:
     vectorised feasibility check: only the members whose raw action is unsafe call OSQP.
     Keyword arguments are those of :class:`SafetyProjector`."""
 
-    def __init__(self, n: int, **kwargs: Any) -> None:
+    def __init__(self, n: int, threads: int | None = None, **kwargs: Any) -> None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"n: expected a positive int, got {n!r}")
         self.n = int(n)
-        self.projectors = [SafetyProjector(**kwargs) for _ in range(self.n)]
-        p0 = self.projectors[0]
+        if threads is None:
+            import os
+
+            threads = min(self.n, os.cpu_count() or 1)
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise ValueError(f"threads: expected a positive int, got {threads!r}")
+        self.threads = int(threads)
+        # One member validates the arguments and resolves the backend.
+        p0 = SafetyProjector(**kwargs)
+        self.backend = p0.backend
+        self._native: Any = None
+        if self.backend == "native":
+            from .. import _core
+
+            self._native = _core.safety.BatchOsqpProjector(
+                self.n, max_rows=p0.max_rows, lambda_safe=p0.lambda_safe, lo=tuple(p0.lo),
+                hi=tuple(p0.hi), fallback=tuple(p0.fallback), eps=p0.eps, max_iter=p0.max_iter,
+                tol=p0.tol, active_tol=p0.active_tol, threads=self.threads)
+            #: the per-member projectors (python backend only; the native members live in C++)
+            self.projectors: list[SafetyProjector] = []
+        else:
+            self.projectors = [p0] + [SafetyProjector(**kwargs) for _ in range(self.n - 1)]
+        self._lambda = p0.lambda_safe
         self.max_rows, self.lo, self.hi = p0.max_rows, p0.lo, p0.hi
         self.tol, self.active_tol, self.fallback = p0.tol, p0.active_tol, p0.fallback
         self.counters: dict[str, int] = {s: 0 for s in STATUSES}
 
     @property
     def lambda_safe(self) -> float:
-        return self.projectors[0].lambda_safe
+        return self._lambda
 
     def set_lambda_safe(self, x: float) -> None:
-        _check_lambda(x)
+        lam = _check_lambda(x)
+        self._lambda = lam
+        if self._native is not None:
+            self._native.set_lambda_safe(lam)
         for p in self.projectors:
-            p.set_lambda_safe(x)
+            p.set_lambda_safe(lam)
 
     def reset_counters(self) -> None:
         self.counters = {s: 0 for s in STATUSES}
@@ -665,6 +836,18 @@ class BatchProjector:
         in_box = ((a >= lo_v) & (a <= hi_v)).all(axis=1)
         safe = (rmax <= self.tol) & in_box & ~invalid
 
+        if self._native is not None:
+            out, status, iters, times, reason = self._native.project(
+                a, A_, b_, used.view(np.uint8) if used.flags.c_contiguous else used.astype(np.uint8),
+                lo_v, hi_v)
+            safe = status == FEASIBLE
+            for st in range(4):
+                cnt = int((status == st).sum())
+                if cnt:
+                    self.counters[STATUSES[st]] += cnt
+            return self._records(a, A_, b_, used, finite, kc, lo_v, hi_v, out, status, safe, iters,
+                                 times, reason, records)
+
         out = a.copy()
         status = np.zeros(n, dtype=np.uint8)
         iters = np.zeros(n, dtype=np.int64)
@@ -689,7 +872,14 @@ class BatchProjector:
                 # keep the members' own counters in step too
         for i in range(n):
             self.projectors[i].counters[STATUSES[status[i]]] += 1
+        return self._records(a, A_, b_, used, finite, kc, lo_v, hi_v, out, status, safe, iters,
+                             times, reason, records)
 
+    def _records(self, a: np.ndarray, A_: np.ndarray, b_: np.ndarray, used: np.ndarray,
+                 finite: np.ndarray, kc: np.ndarray | None, lo_v: np.ndarray, hi_v: np.ndarray,
+                 out: np.ndarray, status: np.ndarray, safe: np.ndarray, iters: np.ndarray,
+                 times: np.ndarray, reason: list[str], records: str) -> tuple[np.ndarray, Any]:
+        n, M = a.shape[0], A_.shape[1]
         # Records (vectorised).
         solved = (status == PROJECTED) | (status == RELAXED)
         with np.errstate(invalid="ignore", over="ignore"):

@@ -25,9 +25,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .. import _core
 from .constraints import ConstraintBuilder
 from .kinds import KINDS
-from .projection import ProjectionRecord, SafetyProjector
+from .projection import STATUSES, ProjectionRecord, SafetyProjector
 from .risk import OnlineRiskClassifier, RiskModel
 
 __all__ = ["RiskShaping", "SafetyProjection", "SafetyProjectionVec"]
@@ -64,7 +65,36 @@ class SafetyProjection(gym.Wrapper):
         self._b = np.zeros(m)
         self._kind = np.zeros(m, dtype=np.uint8)
         self.counts: dict[str, int] = {}
-        self.last_record: Any = None
+        self._last: Any = None
+        self._base = env.unwrapped
+        self._core_seen: Any = None
+        self._cons: Any = None
+
+    @property
+    def last_record(self) -> Any:
+        """The :class:`ProjectionRecord` of the last step (built on first access)."""
+        if isinstance(self._last, _NativeStep):
+            self._last = self._last.record(self.projector)
+        return self._last
+
+    @last_record.setter
+    def last_record(self, rec: Any) -> None:
+        self._last = rec
+
+    def _project_native(self, cmd: np.ndarray) -> tuple[np.ndarray, str, list, float, Any]:
+        """Rows and projection in one native call: (a_safe, status, active kinds, max slack,
+        step handle); a broken state raises ValueError("state: ...") (the caller falls back)."""
+        core = getattr(self._base, "_core", None)
+        if core is None:
+            raise RuntimeError("env: call env.reset() before building safety rows")
+        if core is not self._core_seen:  # a new world gets a new core: a new native builder
+            self._cons = self.builder.native(core)
+            self._core_seen = core
+        s0, s1, st, kinds, max_slack, ep = _core.safety.project_env(
+            self._cons, core, self.projector._native, float(cmd[0]), float(cmd[1]))
+        name = STATUSES[st]
+        self.projector.counters[name] += 1
+        return np.array((s0, s1)), name, kinds, max_slack, _NativeStep(ep)
 
     def project(self, command: np.ndarray) -> tuple[np.ndarray, Any]:
         """The safe command for the current state and its projection record.
@@ -73,6 +103,17 @@ class SafetyProjection(gym.Wrapper):
         the fallback command with status ``fallback`` and reason ``invalid_state``; a
         non-finite command is the caller's and raises ValueError.
         """
+        if self.projector.backend == "native":
+            a = np.asarray(command, dtype=np.float64)
+            if a.shape != (2,) or not np.isfinite(a).all():
+                raise ValueError(f"a_raw: expected a finite (2,) command, got {command!r}")
+            try:
+                a_safe, _, _, _, step = self._project_native(a)
+            except ValueError as e:
+                if not str(e).startswith("state:"):
+                    raise
+                return self._invalid_state(a)
+            return a_safe, step.record(self.projector)
         try:
             m = self.builder.rows_into(self.env, self._A, self._b, self._kind)
         except ValueError as e:
@@ -81,31 +122,73 @@ class SafetyProjection(gym.Wrapper):
             a = np.asarray(command, dtype=np.float64)
             if a.shape != (2,) or not np.isfinite(a).all():
                 raise ValueError(f"a_raw: expected a finite (2,) command, got {command!r}") from None
-            self.projector.counters["fallback"] += 1
-            out = np.clip(self.projector.fallback, self.projector.lo, self.projector.hi)
-            return out, ProjectionRecord(status="fallback", was_safe=False, a_raw=a, a_safe=out.copy(),
-                                         active=np.zeros(0, dtype=bool), active_kinds=(), slack=np.zeros(0),
-                                         max_violation=0.0, box_active=np.zeros(2, dtype=bool),
-                                         solve_time_us=0.0, iterations=0, reason="invalid_state")
+            return self._invalid_state(a)
         a_safe, rec = self.projector.project(command, self._A[:m], self._b[:m], kinds=self._kind[:m])
         return a_safe, rec
+
+    def _invalid_state(self, a: np.ndarray) -> tuple[np.ndarray, ProjectionRecord]:
+        self.projector.counters["fallback"] += 1
+        out = np.clip(self.projector.fallback, self.projector.lo, self.projector.hi)
+        return out, ProjectionRecord(status="fallback", was_safe=False, a_raw=a, a_safe=out.copy(),
+                                     active=np.zeros(0, dtype=bool), active_kinds=(), slack=np.zeros(0),
+                                     max_violation=0.0, box_active=np.zeros(2, dtype=bool),
+                                     solve_time_us=0.0, iterations=0, reason="invalid_state")
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
         cmd, mode = _command_of(action)
         if cmd.shape != (2,):
             raise ValueError(f"action: expected a (2,) command (v, omega), got shape {cmd.shape}")
-        a_safe, rec = self.project(cmd)
-        self.last_record = rec
-        self.counts[rec.status] = self.counts.get(rec.status, 0) + 1
+        if self.projector.backend == "native":
+            if not (math.isfinite(cmd[0]) and math.isfinite(cmd[1])):
+                raise ValueError(f"a_raw: expected a finite (2,) command, got {action!r}")
+            try:
+                a_safe, status, kinds, max_slack, step = self._project_native(cmd)
+                self._last = step
+            except ValueError as e:
+                if not str(e).startswith("state:"):
+                    raise
+                a_safe, rec = self._invalid_state(cmd)
+                self._last = rec
+                status, kinds, max_slack = rec.status, [], 0.0
+        else:
+            a_safe, rec = self.project(cmd)
+            self._last = rec
+            status, kinds, max_slack = rec.status, list(rec.active_kinds), \
+                (float(np.max(rec.slack)) if len(rec.slack) else 0.0)
+        self.counts[status] = self.counts.get(status, 0) + 1
         out = a_safe.astype(np.float32)
         act = {"mode": mode, "command": out} if mode is not None else out
         obs, reward, terminated, truncated, info = self.env.step(act)
+        c0 = min(max(float(cmd[0]), -1.0), 1.0)
+        c1 = min(max(float(cmd[1]), -1.0), 1.0)
         info["safety"] = {
-            "a_raw": cmd.copy(), "a_safe": a_safe, "status": rec.status, "was_safe": bool(rec.was_safe),
-            "active_kinds": list(rec.active_kinds), "max_slack": float(np.max(rec.slack)) if len(rec.slack) else 0.0,
-            "correction": float(np.linalg.norm(a_safe - np.clip(cmd, -1.0, 1.0))),
+            "a_raw": cmd.copy(), "a_safe": a_safe, "status": status, "was_safe": status == "feasible",
+            "active_kinds": kinds, "max_slack": max_slack,
+            "correction": math.hypot(float(a_safe[0]) - c0, float(a_safe[1]) - c1),
         }
         return obs, reward, terminated, truncated, info
+
+
+class _NativeStep:
+    """A native projection step's result, turned into a :class:`ProjectionRecord` on demand."""
+
+    __slots__ = ("ep",)
+
+    def __init__(self, ep: Any) -> None:
+        self.ep = ep
+
+    def record(self, projector: SafetyProjector) -> ProjectionRecord:
+        ep = self.ep
+        A, b, kind = ep.A, ep.b, ep.kind
+        a, out, st = ep.a_raw, ep.a_safe, int(ep.status)
+        if st == 0:
+            r = A @ a - b if len(b) else np.zeros(0)
+            return ProjectionRecord(
+                status="feasible", was_safe=True, a_raw=a, a_safe=out, active=np.zeros(len(b), dtype=bool),
+                active_kinds=(), slack=np.zeros(len(b)), max_violation=max(0.0, float(r.max())) if len(b) else 0.0,
+                box_active=np.zeros(2, dtype=bool), solve_time_us=0.0, iterations=0)
+        return projector._make_record(st, False, a, out, A, b, None, kind, projector.lo, projector.hi,
+                                      float(ep.solve_time_us), int(ep.iterations), ep.reason)
 
 
 class RiskShaping(gym.Wrapper):
@@ -176,22 +259,58 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
         self._kind = np.zeros((n, m), dtype=np.uint8)
         self._count = np.zeros(n, dtype=np.int32)
         self._builders = [ConstraintBuilder(self.builder.params) for _ in range(n)]
+        self._cores: list[Any] = [None] * n
+        self._natives: list[Any] = [None] * n
+
+    def _members(self) -> tuple[list[Any], list[Any]]:
+        cores = [e._core for e in self.env.unwrapped.envs]
+        for i, c in enumerate(cores):  # a new world gets a new core: a new native builder
+            if c is not self._cores[i]:
+                self._natives[i] = self._builders[i].native(c)
+                self._cores[i] = c
+        return cores, self._natives
+
+    def _project_native(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list]:
+        n = self.num_envs
+        if a.shape != (n, 2):
+            raise ValueError(f"a_raw: expected shape ({n}, 2), got {a.shape}")
+        cores, natives = self._members()
+        out, status, iters, times, reasons = self.projector._native.build_and_project(
+            natives, cores, a, self._A, self._b, self._kind, self._count)
+        cnt = np.bincount(status, minlength=4)
+        for st in range(4):
+            if cnt[st]:
+                self.projector.counters[STATUSES[st]] += int(cnt[st])
+        return out, status, iters, times, reasons
 
     def project(self, actions: np.ndarray) -> tuple[np.ndarray, Any]:
-        """Safe commands for the members' current states and the batch record."""
-        from .. import _core
+        """Safe commands for the members' current states and the batch record.
 
-        base = self.env.unwrapped
-        cores = [e._core for e in base.envs]
-        natives = [b.native(c) for b, c in zip(self._builders, cores)]
+        Native backend: rows and projections of all members in one call on a thread pool
+        (GIL released); a member with a non-finite state gets the fallback command
+        (status fallback, reason ``invalid_state``)."""
+        if self.projector.backend == "native":
+            a = np.asarray(actions, dtype=np.float64)
+            out, status, iters, times, reasons = self._project_native(a)
+            used = np.arange(self._A.shape[1])[None, :] < self._count[:, None]
+            finite = np.isfinite(self._A).all(axis=2) & np.isfinite(self._b)
+            lo, hi = self.projector.lo, self.projector.hi
+            return self.projector._records(a, self._A, self._b, used, finite, self._kind, lo, hi, out, status,
+                                           status == 0, iters, times, reasons, "arrays")
+        cores, natives = self._members()
         _core.safety.build_many(natives, cores, self._A, self._b, self._kind, self._count)
         return self.projector.project(actions, self._A, self._b, counts=self._count, kinds=self._kind,
                                       records="arrays")
 
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict]:
         a = np.asarray(actions, dtype=np.float64)
-        a_safe, rec = self.project(a)
+        if self.projector.backend == "native":
+            a_safe, status, _, _, _ = self._project_native(a)
+        else:
+            a_safe, rec = self.project(a)
+            status = np.asarray(rec.status)
         obs, rewards, terminated, truncated, infos = self.env.step(a_safe)
-        infos["safety_status"] = np.asarray(rec.status)
-        infos["safety_correction"] = np.linalg.norm(a_safe - np.clip(a, -1.0, 1.0), axis=1)
+        infos["safety_status"] = status
+        d = a_safe - np.clip(a, -1.0, 1.0)
+        infos["safety_correction"] = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
         return obs, rewards, terminated, truncated, infos
