@@ -38,8 +38,9 @@ py::dict rows_dict(const ConstraintSet& cs) {
 
 ProjectorSettings make_settings(int max_rows, double lambda_safe, std::array<double, 2> lo, std::array<double, 2> hi,
                                 std::array<double, 2> fallback, double eps, int max_iter, double tol,
-                                double active_tol) {
+                                double active_tol, bool exact_hard) {
   ProjectorSettings s;
+  s.exact_hard = exact_hard;
   s.max_rows = max_rows;
   s.lambda_safe = lambda_safe;
   s.lo = lo;
@@ -243,12 +244,14 @@ void register_safety(py::module_& m) {
                             "Persistent OSQP safety projection of one environment (embedded OSQP; see "
                             "cdhssrl.safety.SafetyProjector)")
       .def(py::init([](int max_rows, double lambda_safe, std::array<double, 2> lo, std::array<double, 2> hi,
-                       std::array<double, 2> fallback, double eps, int max_iter, double tol, double active_tol) {
+                       std::array<double, 2> fallback, double eps, int max_iter, double tol, double active_tol,
+                       bool exact_hard) {
              return std::make_unique<OsqpProjector>(
-                 make_settings(max_rows, lambda_safe, lo, hi, fallback, eps, max_iter, tol, active_tol));
+                 make_settings(max_rows, lambda_safe, lo, hi, fallback, eps, max_iter, tol, active_tol, exact_hard));
            }), py::arg("max_rows") = 32, py::arg("lambda_safe") = 1.0, py::arg("lo") = std::array<double, 2>{-1.0, -1.0},
            py::arg("hi") = std::array<double, 2>{1.0, 1.0}, py::arg("fallback") = std::array<double, 2>{0.0, 0.0},
-           py::arg("eps") = 1e-5, py::arg("max_iter") = 4000, py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6)
+           py::arg("eps") = 1e-5, py::arg("max_iter") = 4000, py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6,
+           py::arg("exact_hard") = false)
       .def_property_readonly("capacity", &OsqpProjector::capacity)
       .def_property_readonly("max_rows", [](const OsqpProjector& p) { return p.settings().max_rows; })
       .def_property_readonly("lambda_safe", [](const OsqpProjector& p) { return p.settings().lambda_safe; })
@@ -356,13 +359,14 @@ void register_safety(py::module_& m) {
                                  "n persistent OSQP projections behind one call (GIL released, thread pool)")
       .def(py::init([](int n, int max_rows, double lambda_safe, std::array<double, 2> lo, std::array<double, 2> hi,
                        std::array<double, 2> fallback, double eps, int max_iter, double tol, double active_tol,
-                       int threads) {
+                       bool exact_hard, int threads) {
              return std::make_unique<BatchOsqpProjector>(
-                 n, make_settings(max_rows, lambda_safe, lo, hi, fallback, eps, max_iter, tol, active_tol), threads);
+                 n, make_settings(max_rows, lambda_safe, lo, hi, fallback, eps, max_iter, tol, active_tol, exact_hard),
+                 threads);
            }), py::arg("n"), py::arg("max_rows") = 32, py::arg("lambda_safe") = 1.0,
            py::arg("lo") = std::array<double, 2>{-1.0, -1.0}, py::arg("hi") = std::array<double, 2>{1.0, 1.0},
            py::arg("fallback") = std::array<double, 2>{0.0, 0.0}, py::arg("eps") = 1e-5, py::arg("max_iter") = 4000,
-           py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6, py::arg("threads") = 1)
+           py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6, py::arg("exact_hard") = false, py::arg("threads") = 1)
       .def_property_readonly("n", &BatchOsqpProjector::size)
       .def("set_lambda_safe", &BatchOsqpProjector::set_lambda_safe, py::arg("lambda_safe"))
       .def("project", [](BatchOsqpProjector& bp, const py::object& a_raw, const py::object& A, const py::object& b,

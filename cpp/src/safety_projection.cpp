@@ -496,9 +496,23 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
   hb[static_cast<size_t>(k + 2)] = -lo[0];
   hb[static_cast<size_t>(k + 3)] = -lo[1];
 
+  if (s_.exact_hard) {
+    std::array<double, 2> c;
+    if (enumerate_nearest(a_raw, Gb.data(), hb.data(), K, c)) {
+      res.a = {clampd(c[0], lo[0], hi[0]), clampd(c[1], lo[1], hi[1])};
+      res.status = ProjectionStatus::Projected;
+      return res;
+    }
+    // Contradictory rows: the soft QP below, after the data update.
+  }
   int rc = osqp_update_data_vec(S, I.q.data(), l_new, I.u.data());
   if (rc == 0) rc = osqp_update_data_mat(S, nullptr, nullptr, 0, I.Ax.data(), nullptr, static_cast<OSQPInt>(I.Ax.size()));
   if (rc != 0) return fallback("solver_error: osqp update returned " + std::to_string(rc));
+  std::string status;
+  if (s_.exact_hard) {
+    status = "primal infeasible";
+    goto soft;
+  }
   if (I.need_reset) {
     std::fill(I.x0.begin(), I.x0.end(), 0.0);
     I.x0[0] = clampd(a_raw[0], lo[0], hi[0]);
@@ -507,7 +521,7 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
     I.need_reset = false;
   }
   osqp_solve(S);
-  std::string status = S->info->status;
+  status = S->info->status;
   res.iterations += static_cast<int>(S->info->iter);
   if (solved(status)) {
     const double* x = S->solution->x;
@@ -540,6 +554,7 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
       return res;
     }
   }
+soft:
   // Soft QP: the same problem with the slack upper bounds +inf.
   for (int i = 0; i < M; ++i) I.u[static_cast<size_t>(M + 2 + i)] = kInf;
   rc = osqp_update_data_vec(S, nullptr, nullptr, I.u.data());

@@ -46,10 +46,12 @@ def test_native_is_the_default_and_covers_the_default_rows():
         SafetyProjector(backend="cuda")
 
 
+@pytest.mark.parametrize("exact_hard", [False, True])
 @pytest.mark.parametrize("M", [4, 16, 33, 20])  # 20: padded into a larger workspace
-def test_native_equals_python_on_random_problems(M):
+def test_native_equals_python_on_random_problems(M, exact_hard):
     rng = np.random.default_rng(100 + M)
-    nat = SafetyProjector(max_rows=M, backend="native")
+    # exact_hard against the reference's OSQP hard QP: the same answers and statuses
+    nat = SafetyProjector(max_rows=M, backend="native", exact_hard=exact_hard)
     ref = SafetyProjector(max_rows=M, backend="python")
     seen = set()
     for _ in range(1500):
@@ -172,17 +174,20 @@ def test_native_equals_python_on_recorded_states():
     assert len(states) >= 1000
     M = ConstraintBuilder().max_rows
     nat = SafetyProjector(max_rows=M, backend="native")
+    exa = SafetyProjector(max_rows=M, backend="native", exact_hard=True)
+    pex = SafetyProjector(max_rows=M, backend="python", exact_hard=True)
     ref = SafetyProjector(max_rows=M, backend="python")
     rng = np.random.default_rng(0)
     solved = 0
     for rows, a in states:
         for cmd in (a, rng.uniform(-1.0, 1.0, 2)):
-            x, rx = nat.project(cmd, rows.A, rows.b, kinds=rows.kind)
             y, ry = ref.project(cmd, rows.A, rows.b, kinds=rows.kind)
-            assert rx.status == ry.status
-            assert np.abs(x - y).max() <= TOL
-            assert rx.active_kinds == ry.active_kinds
-            solved += rx.status != "feasible"
+            for p in (nat, exa, pex):
+                x, rx = p.project(cmd, rows.A, rows.b, kinds=rows.kind)
+                assert rx.status == ry.status
+                assert np.abs(x - y).max() <= TOL
+                assert rx.active_kinds == ry.active_kinds
+            solved += ry.status != "feasible"
     assert solved >= 100
 
 

@@ -51,6 +51,13 @@ struct ProjectorSettings {
   int max_iter = 4000;                      ///< OSQP max_iter
   double tol = 1e-9;                        ///< feasibility tolerance of the fast path
   double active_tol = 1e-6;                 ///< a row is active when A_i a - b_i >= -active_tol
+  /// Step 2 by exact enumeration instead of OSQP: with 2 variables the hard QP's optimum
+  /// is a_raw's projection onto one row's line or the intersection of two, so the nearest
+  /// candidate satisfying every row is the optimum (the answer OSQP's iterate is polished
+  /// to), found in O(K^3) flops for K rows + 4 box faces; none means the rows contradict
+  /// each other and the soft QP goes to OSQP as before. Same answers and statuses, no
+  /// ADMM iterations for the hard QP (iterations counts the soft QP's only).
+  bool exact_hard = false;
   /// @brief Throws std::invalid_argument naming the first bad field.
   void validate() const;
 };

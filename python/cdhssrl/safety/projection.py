@@ -420,14 +420,16 @@ class SafetyProjector:
     ``counters`` counts the statuses returned. ``backend``: ``"native"`` (C++ core,
     embedded OSQP), ``"python"`` (the osqp package, the reference) or ``"auto"`` (native
     when ``max_rows <= native_capacity()``, else python); :attr:`backend` holds the one
-    in use.
+    in use. ``exact_hard``: step 2 by exact enumeration of the 2-D candidates (the
+    answer the OSQP iterate is polished to) instead of OSQP; contradictory rows still go
+    to OSQP's soft QP. Same answers and statuses, no ADMM iterations for the hard QP.
     """
 
     def __init__(self, max_rows: int = 32, lambda_safe: float = 1.0,
                  lo: Sequence[float] = (-1.0, -1.0), hi: Sequence[float] = (1.0, 1.0),
                  fallback: Sequence[float] = (0.0, 0.0), eps: float = 1e-5,
                  max_iter: int = 4000, tol: float = 1e-9, active_tol: float = 1e-6,
-                 backend: str = "auto") -> None:
+                 backend: str = "auto", exact_hard: bool = False) -> None:
         if isinstance(max_rows, bool) or not isinstance(max_rows, (int, np.integer)) \
                 or max_rows < 0:
             raise ValueError(f"max_rows: expected a non-negative int, got {max_rows!r}")
@@ -448,6 +450,7 @@ class SafetyProjector:
         self.eps, self.max_iter = float(eps), int(max_iter)
         self.tol, self.active_tol = float(tol), float(active_tol)
         self.counters: dict[str, int] = {s: 0 for s in STATUSES}
+        self.exact_hard = bool(exact_hard)
         self.backend = _resolve_backend(backend, M)
         self._native: Any = None
         if self.backend == "native":
@@ -456,7 +459,7 @@ class SafetyProjector:
             self._native = _core.safety.OsqpProjector(
                 max_rows=M, lambda_safe=self.lambda_safe, lo=tuple(self.lo), hi=tuple(self.hi),
                 fallback=tuple(self.fallback), eps=self.eps, max_iter=self.max_iter, tol=self.tol,
-                active_tol=self.active_tol)
+                active_tol=self.active_tol, exact_hard=self.exact_hard)
             return
 
         n, m = 2 + M, 2 * M + 2
@@ -564,11 +567,19 @@ class SafetyProjector:
         iters = 0
         try:
             self._push(q=q, l=l_new, u=u, Ax=Ax)
-            if self._need_reset:
+            status = "primal infeasible"
+            if self.exact_hard:
+                Gb = np.concatenate((G, _BOX_G))
+                hb = np.concatenate((h, hi, -lo))
+                c = _enumerate_nearest(a_raw, Gb, hb, Gb, hb)
+                if c is not None:
+                    return np.clip(c, lo, hi), PROJECTED, "", iters
+            elif self._need_reset:
                 self._warm(np.r_[np.clip(a_raw, lo, hi), np.zeros(M)])
                 self._need_reset = False
-            status, x, it = self._run()
-            iters += it
+            if not self.exact_hard:
+                status, x, it = self._run()
+                iters += it
             if status in ("solved", "solved inaccurate"):
                 a = np.clip(x[:2], lo, hi)
                 Gb = np.concatenate((G, _BOX_G))
@@ -747,7 +758,7 @@ class BatchProjector:
             self._native = _core.safety.BatchOsqpProjector(
                 self.n, max_rows=p0.max_rows, lambda_safe=p0.lambda_safe, lo=tuple(p0.lo),
                 hi=tuple(p0.hi), fallback=tuple(p0.fallback), eps=p0.eps, max_iter=p0.max_iter,
-                tol=p0.tol, active_tol=p0.active_tol, threads=self.threads)
+                tol=p0.tol, active_tol=p0.active_tol, exact_hard=p0.exact_hard, threads=self.threads)
             #: the per-member projectors (python backend only; the native members live in C++)
             self.projectors: list[SafetyProjector] = []
         else:
