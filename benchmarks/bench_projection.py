@@ -3,16 +3,27 @@
 
 Run (from the repository root; needs the ``bench`` extra for cvxpy)::
 
-    PYTHONPATH=python python benchmarks/bench_projection.py [--problems 2000] [--out FILE]
+    PYTHONPATH=python python benchmarks/bench_projection.py [--problems 2000] [--out FILE] \\
+        [--env-steps 3000] [--vec-steps 200]
 
 Problems: 4-16 rows with random normals, every row passing near a point of the inner
 box (so lines cross the action box), about half of the raw actions infeasible.
-Reported (median and p90 microseconds per projection, all in the same run):
+Reported (median and p90 microseconds per projection, all in the same run), for the
+backends side by side: ``native`` (C++ core, embedded OSQP), ``native exact`` (the same
+with ``exact_hard=True``: the hard QP by exact enumeration) and ``python`` (the osqp
+package, the reference):
 
 * single env, feasible fast path and solve path separately (``max_rows`` 32 and 16);
 * batched per-environment cost at N = 1, 8, 64, 256 (mixed feasible / infeasible);
+* the projection overhead per env step through the gymnasium wrappers (WaterNav-v0,
+  planar): one environment through ``SafetyProjection`` (seeded random policy; the
+  overhead is the wrapped step minus the inner env step, measured on the same steps),
+  and a batch of 64 through ``SafetyProjectionVec`` (per environment);
 * cvxpy on the same solve-path problems with Parameters (compiled once): OSQP backend
-  and cvxpy's default solver.
+  and cvxpy's default solver, and the ratios to the projectors' solve path.
+
+Targets (issue #10): wrapper overhead <= 20 us per step (one env), <= 5 us per env
+(batch of 64), cvxpy / projection >= 100x.
 
 Writes JSON (``--out``, default ``out/bench/projection.json``) and prints Markdown.
 """
@@ -53,8 +64,12 @@ def stats(ts):
             "n": int(ts.size)}
 
 
-def bench_single(probs, max_rows):
-    p = SafetyProjector(max_rows=max_rows)
+BACKENDS = {"native": {"backend": "native"}, "native_exact": {"backend": "native", "exact_hard": True},
+            "python": {"backend": "python"}}
+
+
+def bench_single(probs, max_rows, **kw):
+    p = SafetyProjector(max_rows=max_rows, **kw)
     for a, A, b in probs[:50]:
         p.project(a, A, b)
     feas, solve = [], []
@@ -66,8 +81,8 @@ def bench_single(probs, max_rows):
     return {"feasible": stats(feas), "solve": stats(solve), "statuses": dict(p.counters)}
 
 
-def bench_batch(probs, n, reps, max_rows=16):
-    bp = BatchProjector(n, max_rows=max_rows)
+def bench_batch(probs, n, reps, max_rows=16, **kw):
+    bp = BatchProjector(n, max_rows=max_rows, **kw)
     per_env = []
     k = 0
     for _ in range(reps):
@@ -121,7 +136,7 @@ class _InnerTimer:
         return InnerVec(env)
 
 
-def bench_env_single(steps, seed, backend):
+def bench_env_single(steps, seed, backend, warmup=20, **kw):
     """WaterNav-v0 (planar), seeded random policy, through SafetyProjection (or none):
     per-step overhead = wrapped step - inner env step, and the status counts."""
     import gymnasium as gym
@@ -131,7 +146,7 @@ def bench_env_single(steps, seed, backend):
 
     timer = _InnerTimer()
     inner = timer.wrap_single(gym.make("cdhssrl/WaterNav-v0", dynamics="planar"))
-    env = inner if backend == "none" else SafetyProjection(inner, backend=backend)
+    env = inner if backend == "none" else SafetyProjection(inner, backend=backend, **kw)
     pol = RandomPolicy(seed=seed)
     obs, _ = env.reset(seed=seed)
     pol.reset(env)
@@ -147,7 +162,7 @@ def bench_env_single(steps, seed, backend):
             ep += 1
             obs, _ = env.reset(seed=seed + ep)
             pol.reset(env)
-    d = np.array(per_step)
+    d = np.array(per_step[warmup:])  # the first steps build the native builder for the world
     over = (d[:, 0] - d[:, 1]) * 1e6
     out = {"step_us_mean": float(d[:, 0].mean() * 1e6), "inner_us_mean": float(d[:, 1].mean() * 1e6),
            "overhead_us_mean": float(over.mean()), "overhead_us_median": float(np.median(over)),
@@ -157,7 +172,7 @@ def bench_env_single(steps, seed, backend):
     return out
 
 
-def bench_env_vec(n, steps, seed, backend):
+def bench_env_vec(n, steps, seed, backend, warmup=5, **kw):
     """make_vec("water", n, planar), random commands held 10 steps, through
     SafetyProjectionVec: per-environment overhead per step."""
     from cdhssrl.envs import make_vec
@@ -165,7 +180,7 @@ def bench_env_vec(n, steps, seed, backend):
 
     timer = _InnerTimer()
     inner = timer.wrap_vec(make_vec("water", n, dynamics="planar"))
-    env = SafetyProjectionVec(inner, backend=backend)
+    env = SafetyProjectionVec(inner, backend=backend, **kw)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     a = rng.uniform(-1, 1, (n, 2))
@@ -179,7 +194,7 @@ def bench_env_vec(n, steps, seed, backend):
         dt = time.perf_counter() - t
         over.append((dt - (timer.t - t_in)) / n * 1e6)
         counts += np.bincount(np.asarray(infos["safety_status"]), minlength=4)
-    over = np.array(over[5:])
+    over = np.array(over[warmup:])
     from cdhssrl.safety import STATUSES
 
     return {"overhead_us_per_env_mean": float(over.mean()), "overhead_us_per_env_median": float(np.median(over)),
@@ -219,6 +234,8 @@ def main() -> int:
     ap.add_argument("--problems", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="out/bench/projection.json")
+    ap.add_argument("--env-steps", type=int, default=3000, help="steps of the one-env wrapper run")
+    ap.add_argument("--vec-steps", type=int, default=200, help="steps of the N=64 wrapper run")
     args = ap.parse_args()
     probs = make_problems(args.problems, args.seed)
     infeasible = [pr for pr in probs if np.any(pr[1] @ pr[0] - pr[2] > 1e-9)]
@@ -231,9 +248,14 @@ def main() -> int:
            "python": sys.version.split()[0], "machine": platform.processor() or platform.machine(),
            "cpus": os.cpu_count(), "problems": len(probs),
            "infeasible_fraction": len(infeasible) / len(probs)}
-    res["single_M32"] = bench_single(probs, 32)
-    res["single_M16"] = bench_single(probs, 16)
-    res["batch_M16"] = {str(n): bench_batch(probs, n, max(8, 2048 // n)) for n in (1, 8, 64, 256)}
+    for key, M in (("single_M32", 32), ("single_M16", 16)):
+        res[key] = {b: bench_single(probs, M, **kw) for b, kw in BACKENDS.items()}
+    res["batch_M16"] = {b: {str(n): bench_batch(probs, n, max(8, 2048 // n), **kw) for n in (1, 8, 64, 256)}
+                        for b, kw in BACKENDS.items()}
+    res["env_single"] = {"none": bench_env_single(args.env_steps, args.seed, "none")}
+    for b, kw in BACKENDS.items():
+        res["env_single"][b] = bench_env_single(args.env_steps, args.seed, **kw)
+    res["env_vec64"] = {b: bench_env_vec(64, args.vec_steps, args.seed, **kw) for b, kw in BACKENDS.items()}
     cv = {}
     try:
         import cvxpy  # noqa: F401
@@ -255,25 +277,43 @@ def main() -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2))
 
-    s32, s16 = res["single_M32"], res["single_M16"]
+    names = {"native": "native", "native_exact": "native exact", "python": "python"}
     print(f"# Safety projection ({res['date']}, commit {commit}, {len(probs)} problems, "
           f"{100 * res['infeasible_fraction']:.0f}% infeasible)\n")
-    print("| case | median us | p90 us | n |\n|---|---:|---:|---:|")
-    for lbl, d in (("single M=32 feasible fast path", s32["feasible"]),
-                   ("single M=32 solve path", s32["solve"]),
-                   ("single M=16 feasible fast path", s16["feasible"]),
-                   ("single M=16 solve path", s16["solve"])):
-        print(f"| {lbl} | {d['median_us']:.1f} | {d['p90_us']:.1f} | {d['n']} |")
-    for n, d in res["batch_M16"].items():
-        print(f"| batch M=16 N={n}, per env | {d['median_us']:.1f} | {d['p90_us']:.1f} | "
-              f"{d['n']} |")
+    print("| case | backend | median us | p90 us | n |\n|---|---|---:|---:|---:|")
+    for key, M in (("single_M32", 32), ("single_M16", 16)):
+        for path in ("feasible", "solve"):
+            for b in BACKENDS:
+                d = res[key][b][path]
+                print(f"| single M={M} {path} path | {names[b]} | {d['median_us']:.1f} | {d['p90_us']:.1f} | "
+                      f"{d['n']} |")
+    for n in ("1", "8", "64", "256"):
+        for b in BACKENDS:
+            d = res["batch_M16"][b][n]
+            print(f"| batch M=16 N={n}, per env | {names[b]} | {d['median_us']:.1f} | {d['p90_us']:.1f} | "
+                  f"{d['n']} |")
     for k, d in cv.items():
         if k != "error":
-            print(f"| cvxpy {k} ({d['solver']}) M=16 solve path | {d['median_us']:.1f} | "
+            print(f"| cvxpy {k} ({d['solver']}) M=16 solve path | | {d['median_us']:.1f} | "
                   f"{d['p90_us']:.1f} | {d['n']} |")
-            print(f"| ratio cvxpy {d['solver']} / SafetyProjector M=16 solve path | "
-                  f"{d['median_us'] / s16['solve']['median_us']:.1f}x | | |")
-    print(f"\nstatuses M=32: {s32['statuses']}")
+    print("\nWrapper overhead per env step (WaterNav-v0, planar; us; mean / median / p90):\n")
+    print("| wrapper | backend | mean | median | p90 | inner env step mean | statuses |\n"
+          "|---|---|---:|---:|---:|---:|---|")
+    for b, d in res["env_single"].items():
+        print(f"| SafetyProjection, 1 env, {d['steps']} steps | {names.get(b, b)} | {d['overhead_us_mean']:.1f} | "
+              f"{d['overhead_us_median']:.1f} | {d['overhead_us_p90']:.1f} | {d['inner_us_mean']:.1f} | "
+              f"{d.get('statuses', '')} |")
+    for b, d in res["env_vec64"].items():
+        print(f"| SafetyProjectionVec, N=64, {d['steps']} steps, per env | {names[b]} | "
+              f"{d['overhead_us_per_env_mean']:.2f} | {d['overhead_us_per_env_median']:.2f} | "
+              f"{d['overhead_us_per_env_p90']:.2f} | | {d['statuses']} |")
+    if "osqp" in cv:
+        print("\nRatios, same run (cvxpy median / projector median, M=16 solve path):\n")
+        for b in BACKENDS:
+            m = res["single_M16"][b]["solve"]["median_us"]
+            parts = ", ".join(f"{d['solver']} {d['median_us'] / m:.1f}x" for k, d in cv.items() if k != "error")
+            print(f"- {names[b]}: {parts}")
+    print(f"\nstatuses M=32 (native): {res['single_M32']['native']['statuses']}")
     return 0
 
 

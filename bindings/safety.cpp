@@ -287,6 +287,56 @@ void register_safety(py::module_& m) {
            }, py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("used") = py::none(), py::arg("lo") = py::none(),
            py::arg("hi") = py::none(),
            "(a_safe, status code, iterations, solve_time_us, reason); rows where used is 0 are ignored")
+      .def("project_record", [](OsqpProjector& p, const py::object& a_raw, const py::object& A, const py::object& b,
+                                const py::object& used, const py::object& lo, const py::object& hi) {
+             auto a = CArr::ensure(a_raw);
+             auto Aa = CArr::ensure(A);
+             auto ba = CArr::ensure(b);
+             const py::ssize_t mm = Aa.shape(0);
+             py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast> ua;
+             const std::uint8_t* pu = nullptr;
+             if (!used.is_none()) {
+               ua = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(used);
+               pu = ua.data();
+             }
+             std::array<double, 2> lb{}, hb{};
+             const double* plo = opt_vec2(lo, lb, "lo");
+             const double* phi = opt_vec2(hi, hb, "hi");
+             if (!plo) plo = p.settings().lo.data();
+             if (!phi) phi = p.settings().hi.data();
+             const double* pa = a.data();
+             const double* pA = Aa.data();
+             const double* pb = ba.data();
+             ProjectionResult r;
+             {
+               py::gil_scoped_release release;
+               r = p.project(pa, pA, pb, static_cast<int>(mm), pu, plo, phi);
+             }
+             // The record's fields, as projection.py's _record computes them.
+             py::array_t<bool> active(mm), box(2);
+             py::array_t<double> slack(mm);
+             bool* pact = active.mutable_data();
+             double* psl = slack.mutable_data();
+             const bool solved = r.status == ProjectionStatus::Projected || r.status == ProjectionStatus::Relaxed;
+             const double atol = p.settings().active_tol;
+             double mv = -std::numeric_limits<double>::infinity();
+             for (py::ssize_t i = 0; i < mm; ++i) {
+               const double ri = pA[2 * i] * r.a[0] + pA[2 * i + 1] * r.a[1] - pb[i];
+               const bool ok = std::isfinite(ri) && (!pu || pu[i]);
+               const double rv = ok ? ri : -std::numeric_limits<double>::infinity();
+               mv = std::max(mv, rv);
+               pact[i] = solved && rv >= -atol;
+               psl[i] = r.status == ProjectionStatus::Relaxed ? std::max(rv, 0.0) : 0.0;
+             }
+             for (int j = 0; j < 2; ++j)
+               box.mutable_data()[j] = solved && (r.a[j] <= plo[j] + atol || r.a[j] >= phi[j] - atol);
+             const double max_violation = mm ? std::max(0.0, mv) : 0.0;
+             return py::make_tuple(vec2(r.a), static_cast<int>(r.status), r.iterations, r.solve_time_us, r.reason,
+                                   active, slack, max_violation, box);
+           }, py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("used") = py::none(), py::arg("lo") = py::none(),
+           py::arg("hi") = py::none(),
+           "project plus the record's fields (checked arrays from SafetyProjector.project): (a_safe, status, "
+           "iterations, solve_time_us, reason, active, slack, max_violation, box_active)")
       .def("solve", [](OsqpProjector& p, const py::object& a_raw, const py::object& G, const py::object& h,
                        std::array<double, 2> lo, std::array<double, 2> hi) {
              auto a = CArr::ensure(a_raw);

@@ -674,6 +674,21 @@ class SafetyProjector:
             lo_v, hi_v = self.lo, self.hi
         else:
             lo_v, hi_v = _check_box(self.lo if lo is None else lo, self.hi if hi is None else hi)
+        if self._native is not None:
+            # Checks, fast path, solve and the record's fields in one native call.
+            out, st, iters, dt, reason, active, slack, maxv, box = self._native.project_record(
+                a, A_, b_, None if used is None else used.view(np.uint8), lo_v, hi_v)
+            self.counters[STATUSES[st]] += 1
+            if st == FEASIBLE:
+                return out, ProjectionRecord(
+                    status="feasible", was_safe=True, a_raw=a, a_safe=out.copy(), active=active,
+                    active_kinds=(), slack=slack, max_violation=maxv, box_active=box,
+                    solve_time_us=0.0, iterations=0)
+            return out, ProjectionRecord(
+                status=STATUSES[st], was_safe=False, a_raw=a, a_safe=out.copy(), active=active,
+                active_kinds=_active_kinds(active, kc, bool(box.any())), slack=slack,
+                max_violation=maxv, box_active=box, solve_time_us=dt, iterations=iters,
+                reason=reason)
         G, h = (A_, b_) if used is None else (A_[used], b_[used])
 
         if not (np.isfinite(G).all() and np.isfinite(h).all()):
