@@ -184,21 +184,29 @@ def bench_env_vec(n, steps, seed, backend, warmup=5, **kw):
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     a = rng.uniform(-1, 1, (n, 2))
-    over, counts = [], np.zeros(4, dtype=np.int64)
+    over, new_worlds, counts = [], [], np.zeros(4, dtype=np.int64)
     for k in range(steps):
         if k % 10 == 0:
             a = rng.uniform(-1, 1, (n, 2))
+        before = list(env._cores)
         t_in = timer.t
         t = time.perf_counter()
         _, _, _, _, infos = env.step(a)
         dt = time.perf_counter() - t
         over.append((dt - (timer.t - t_in)) / n * 1e6)
+        # members whose world changed since the last step: their native row builder (the
+        # world's hazard grids) was built during this step
+        new_worlds.append(sum(x is not y for x, y in zip(before, env._cores)))
         counts += np.bincount(np.asarray(infos["safety_status"]), minlength=4)
     over = np.array(over[warmup:])
+    nw = np.array(new_worlds[warmup:])
     from cdhssrl.safety import STATUSES
 
+    quiet = over[nw == 0]
     return {"overhead_us_per_env_mean": float(over.mean()), "overhead_us_per_env_median": float(np.median(over)),
             "overhead_us_per_env_p90": float(np.percentile(over, 90)), "n": n, "steps": steps,
+            "new_worlds": int(nw.sum()), "steps_without_new_world": int(quiet.size),
+            "overhead_us_per_env_mean_without_new_world": float(quiet.mean()) if quiet.size else float("nan"),
             "statuses": {STATUSES[i]: int(c) for i, c in enumerate(counts)}}
 
 
@@ -297,7 +305,7 @@ def main() -> int:
             print(f"| cvxpy {k} ({d['solver']}) M=16 solve path | | {d['median_us']:.1f} | "
                   f"{d['p90_us']:.1f} | {d['n']} |")
     print("\nWrapper overhead per env step (WaterNav-v0, planar; us; mean / median / p90):\n")
-    print("| wrapper | backend | mean | median | p90 | inner env step mean | statuses |\n"
+    print("| wrapper | backend | mean | median | p90 | inner env step mean / mean without world change | statuses |\n"
           "|---|---|---:|---:|---:|---:|---|")
     for b, d in res["env_single"].items():
         print(f"| SafetyProjection, 1 env, {d['steps']} steps | {names.get(b, b)} | {d['overhead_us_mean']:.1f} | "
@@ -306,7 +314,8 @@ def main() -> int:
     for b, d in res["env_vec64"].items():
         print(f"| SafetyProjectionVec, N=64, {d['steps']} steps, per env | {names[b]} | "
               f"{d['overhead_us_per_env_mean']:.2f} | {d['overhead_us_per_env_median']:.2f} | "
-              f"{d['overhead_us_per_env_p90']:.2f} | | {d['statuses']} |")
+              f"{d['overhead_us_per_env_p90']:.2f} | {d['overhead_us_per_env_mean_without_new_world']:.2f} "
+              f"({d['steps_without_new_world']} steps; {d['new_worlds']} new worlds) | {d['statuses']} |")
     if "osqp" in cv:
         print("\nRatios, same run (cvxpy median / projector median, M=16 solve path):\n")
         for b in BACKENDS:
