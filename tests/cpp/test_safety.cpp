@@ -213,7 +213,9 @@ TEST(SafetyConstraints, StabilityLimitsInTheTransitionZone) {
 TEST(SafetyConstraints, GiveWayHeadOnAndStarboardButNotPort) {
   auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand);
   auto obs = obs_buf();
-  SafetyConstraints sc(std::make_shared<const TerrainModel>(t), RobotParams());
+  SafetyParams params;
+  params.give_way_tcpa = 20.0;  // the encounter classification, apart from the time window
+  SafetyConstraints sc(std::make_shared<const TerrainModel>(t), RobotParams(), params);
   auto rows_with = [&](const VesselSpec& v, double robot_speed) {
     EnvCore env = make_env(t);
     env.set_vessels({v});
@@ -238,6 +240,28 @@ TEST(SafetyConstraints, GiveWayHeadOnAndStarboardButNotPort) {
   // Moving away: no rule.
   ConstraintSet away = rows_with(VesselSpec::line(15.0, 10.0, 0.0, 1.0, 1.0), 0.4);
   EXPECT_EQ(count_kind(away, ConstraintKind::GiveWay), 0);
+}
+
+TEST(SafetyConstraints, GiveWayOnlyWhenTheClosestApproachIsNear) {
+  // Head-on at a closing speed of 1.4 m/s (vessel 1.0, robot 0.4): the closest approach
+  // is d / 1.4 s away, d the centre distance; the default window is 6 s.
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand);
+  auto obs = obs_buf();
+  ASSERT_EQ(SafetyParams().give_way_tcpa, 6.0);
+  SafetyConstraints sc(std::make_shared<const TerrainModel>(t), RobotParams());
+  auto give_way_rows = [&](double vessel_x) {
+    EnvCore env = make_env(t);
+    env.set_vessels({VesselSpec::line(vessel_x, 10.0, 3.14159265358979, 1.0, 1.0)});
+    env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+    SimState st = env.sim().state();
+    st.body.u = 0.4;
+    st.body.vx = 0.4;
+    ConstraintSet cs;
+    sc.build(st, env.sim().vessel_states().data(), 1, env.domain_at(5.0, 10.0), cs);
+    return count_kind(cs, ConstraintKind::GiveWay);
+  };
+  EXPECT_EQ(give_way_rows(15.0), 0);  // 10 m: tcpa 7.1 s > 6 s
+  EXPECT_EQ(give_way_rows(12.0), 1);  // 7 m: tcpa 5.0 s
 }
 
 TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {

@@ -32,7 +32,8 @@
 ///  - vessel: the same against a vessel's disc, with the vessel's velocity.
 ///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
 ///  - give_way: in water, a vessel on a collision course head-on or crossing from
-///    starboard forbids turning to port: a_w <= 0 (COLREGs rules 14 and 15).
+///    starboard, with the closest approach within give_way_tcpa, forbids turning to port:
+///    a_w <= 0 (COLREGs rules 14 and 15).
 /// Hazards are clustered by bearing: one row per angular sector around the robot (the
 /// sector's nearest hazard of each kind).
 
@@ -87,7 +88,10 @@ struct SafetyParams {
   // Give-way rules (water only).
   bool give_way = true;          ///< apply the give-way rule
   double give_way_range = 15.0;  ///< vessels within this centre distance are considered (m)
-  double give_way_tcpa = 20.0;   ///< ... if the closest approach comes within this time (s)
+  /// ... if the closest approach comes within this time (s). 6 s: with 20 s the rule
+  /// fought the reference controller's own avoidance on dynamic_water (collisions 15 vs 9
+  /// per 100 test episodes, ode; docs/benchmarks.md, "give-way").
+  double give_way_tcpa = 6.0;
   double give_way_cpa = 3.0;     ///< ... and closer than this beyond both radii (m)
   double head_on_angle = 0.39269908169872414;  ///< head-on: bearing and reciprocal course within this (rad, 22.5 deg)
   // Box limits on the normalised command.
