@@ -10,7 +10,7 @@ TORCH_VERSION := 2.13.0
 # A local wheel directory is used when present (the CPU wheel of torch lies there).
 WHEELS ?= /opt/wheels
 FIND_LINKS := $(if $(wildcard $(WHEELS)),--find-links $(WHEELS),)
-SOURCES := $(shell find cpp bindings python -type f \( -name '*.cpp' -o -name '*.hpp' -o -name '*.py' -o -name '*.pyi' -o -name 'py.typed' \) 2>/dev/null) CMakeLists.txt pyproject.toml
+SOURCES := $(shell find cpp bindings python cmake -type f \( -name '*.cpp' -o -name '*.hpp' -o -name '*.h' -o -name '*.py' -o -name '*.pyi' -o -name 'py.typed' \) 2>/dev/null) CMakeLists.txt pyproject.toml
 STAMPS := build/stamps
 
 .PHONY: all setup system venv install demo test test-cpp test-python bench clean
