@@ -750,16 +750,18 @@ class SafetyProjector:
 class BatchProjector:
     """``n`` persistent :class:`SafetyProjector` s (one per environment) behind a
     vectorised feasibility check: only the members whose raw action is unsafe call OSQP.
-    Keyword arguments are those of :class:`SafetyProjector`."""
+    Keyword arguments are those of :class:`SafetyProjector`. Native backend: the whole
+    batch is one call with the GIL released on a pool of ``threads`` native threads
+    (default ``min(n, 2)``, as :class:`cdhssrl.envs.BatchVecEnv`)."""
 
     def __init__(self, n: int, threads: int | None = None, **kwargs: Any) -> None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"n: expected a positive int, got {n!r}")
         self.n = int(n)
-        if threads is None:
+        if threads is None:  # as BatchVecEnv's native pool: 2 (this machine's cores)
             import os
 
-            threads = min(self.n, os.cpu_count() or 1)
+            threads = min(self.n, 2, os.cpu_count() or 1)
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise ValueError(f"threads: expected a positive int, got {threads!r}")
         self.threads = int(threads)
