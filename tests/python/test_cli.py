@@ -96,9 +96,11 @@ def test_demo_plans_trains_evaluates_and_reports(tmp_path, capsys) -> None:
     for word in ("path length", "cost", "domain transitions", "planning time", "replan", "report.md"):
         assert word in printed
     report = (out / "report.md").read_text()
-    assert "| reference controller |" in report and "CD-HSSRL (this run, 300 steps)" in report
     d = json.loads((out / "demo.json").read_text())
-    assert d["train"]["steps"] == 300 and len(d["eval"]) >= 2
+    # the vector environment steps all its members at once: at least the steps asked for
+    steps = d["train"]["steps"]
+    assert 300 <= steps < 300 + 64 and len(d["eval"]) >= 2
+    assert "| reference controller |" in report and f"CD-HSSRL (this run, {steps} steps)" in report
     for e in d["eval"]:
         assert set(("SR", "CR", "CTS")) <= set(e["metrics"])
     s = json.loads((out / "plan" / "plan.json").read_text())
