@@ -118,6 +118,18 @@ def test_warmup_takes_options_from_the_rule():
     assert m.hssp.n_updates == 0  # no PPO on the rule's decisions
 
 
+def test_warmup_clone_starts_pi_h_from_the_rule():
+    _, m = build("cdhssrl", env={"max_steps": 60}, warmup_steps=400, hssp_batch=4, hssp_minibatch=4)
+    while m.env_steps + m.n < 400:
+        m.train_step()
+    assert not m._bc_done
+    stats = m.train_step()  # the first step after the warm-up clones the rule
+    assert m._bc_done and stats["clone_accuracy"] > 0.9
+    obs = np.stack([e._obs for e in m.venv.unwrapped.envs])
+    dom = np.array([e._prev_domain for e in m.venv.unwrapped.envs])  # test-only peek at the true domain
+    assert (m.hssp.probs_batch(obs).argmax(1) == dom).mean() >= 0.5
+
+
 def test_projection_aware_actor_loss_differs_from_plain():
     _, m = build("cdhssrl", env={"max_steps": 40})
     for _ in range(30):

@@ -11,6 +11,9 @@ vector step:
    ``warmup_steps`` env steps the options come from the rule-based switch (the mode that
    suits ``info["domain"]``) while ``pi_L`` learns every mode (a documented departure from
    Algorithm 1; ``warmup_steps=0`` is the joint-from-the-start version);
+   With ``warmup_clone``, at the end of the warm-up ``pi_H`` is fitted to the rule's
+   choices on the visited states (cross-entropy) and its value function to the warm-up's
+   option returns, so PPO starts from the rule instead of from a uniform policy;
 2. ``a_raw ~ pi_L(.|s, o)`` for all members in one forward pass (uniform during the first
    ``learning_starts`` env steps);
 3. execute ``{"mode": o, "command": Proj(a_raw)}``; the low-level reward is
@@ -36,6 +39,7 @@ the environment's rule-based mode switch), ``a3_no_projection``, ``a4_no_risk``,
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from collections import deque
@@ -52,6 +56,8 @@ from .options import N_OPTIONS, OPTION_NAMES, OptionTracker, check_threshold
 from .registry import register_agent
 
 __all__ = ["ABLATIONS", "CDHSSRL", "CDHSSRLConfig", "METHOD_CLASSES"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
@@ -90,6 +96,7 @@ class CDHSSRLConfig(AgentConfig):
     max_option_steps: int | None = None
     lambda_sw: float = 0.05
     warmup_steps: int = 0
+    warmup_clone: bool = True
     hssp_batch: int = 128
     hssp_epochs: int = 10
     hssp_minibatch: int = 64
@@ -221,6 +228,10 @@ class CDHSSRL(Agent):
         self._option = np.zeros(n, dtype=np.int64)
         self._cur: list[OptionTransition | None] = [None] * n
         self._hist: deque[dict[str, Any]] = deque()
+        self._bc_obs: list[np.ndarray] = []  # warm-up states and the rule's options (warmup_clone)
+        self._bc_opt: list[np.ndarray] = []
+        self._bc_done = hp.warmup_steps == 0 or not hp.warmup_clone
+        self._bc_stats: dict[str, float] = {}
         self._sac_stats = {k: math.nan for k in _SAC_KEYS}
         self._hssp_stats = {k: math.nan for k in _HSSP_KEYS}
         w = 2000
@@ -305,6 +316,51 @@ class CDHSSRL(Agent):
                                        "plan_version": 0})
             self._start_options(list(range(self.n)), obs, dom, [None] * self.n)
 
+    def _clone_rule(self, epochs: int = 20, batch: int = 512) -> None:
+        """End of the warm-up (``warmup_clone``): ``pi_H`` <- the rule by cross-entropy on the
+        visited states; ``V`` <- the warm-up option transitions' one-option TD targets."""
+        assert self.hssp is not None
+        self._bc_done = True
+        if not self._bc_obs:
+            return
+        x = torch.as_tensor(np.concatenate(self._bc_obs), dtype=torch.float32, device=self.hssp.device)
+        y = torch.as_tensor(np.concatenate(self._bc_opt), dtype=torch.int64, device=self.hssp.device)
+        self._bc_obs, self._bc_opt = [], []
+        opt = torch.optim.Adam(self.hssp.actor.parameters(), lr=1e-3)
+        g = self.rng
+        loss = torch.zeros(())
+        for _ in range(epochs):
+            perm = torch.as_tensor(g.permutation(len(x)), device=x.device)
+            for k in range(0, len(x), batch):
+                i = perm[k:k + batch]
+                loss = torch.nn.functional.nll_loss(self.hssp.actor(x[i]), y[i])
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+        with torch.no_grad():
+            acc = float((self.hssp.actor(x).argmax(-1) == y).float().mean())
+        trs = getattr(self, "_bc_trans", []) + self.hssp.done_transitions
+        self.hssp.done_transitions = []  # taken under the rule: not pi_H's samples for PPO
+        vloss = float("nan")
+        if trs:
+            o = torch.as_tensor(np.stack([t[0].obs for t in trs]), dtype=torch.float32, device=x.device)
+            o2 = torch.as_tensor(np.stack([t[1] for t in trs]), dtype=torch.float32, device=x.device)
+            ret = torch.as_tensor([t[0].ret for t in trs], dtype=torch.float32, device=x.device)
+            disc = torch.as_tensor([t[0].disc * (not t[2]) for t in trs], dtype=torch.float32, device=x.device)
+            vopt = torch.optim.Adam(self.hssp.critic.parameters(), lr=1e-3)
+            for _ in range(200):
+                with torch.no_grad():
+                    target = ret + disc * self.hssp.critic(o2).reshape(-1)
+                v = self.hssp.critic(o).reshape(-1)
+                lv = (v - target).pow(2).mean()
+                vopt.zero_grad(set_to_none=True)
+                lv.backward()
+                vopt.step()
+            vloss = float(lv.detach())
+        self._bc_trans = []
+        self._bc_stats = {"clone_loss": float(loss.detach()), "clone_accuracy": acc, "clone_value_loss": vloss}
+        log.info("CD-HSSRL: pi_H cloned from the rule on %d states (accuracy %.3f)", len(x), acc)
+
     def _store(self, obs: np.ndarray, a_safe: np.ndarray, r_low: np.ndarray, cond: np.ndarray | None,
                rows: np.ndarray | None, real_next: np.ndarray, term: np.ndarray, done: np.ndarray,
                next_cond: np.ndarray | None) -> None:
@@ -381,6 +437,11 @@ class CDHSSRL(Agent):
             wp = np.where(done, _field(finals, "waypoint_index", n), _field(infos, "waypoint_index", n))
             pv = np.where(done, _field(finals, "plan_version", n), _field(infos, "plan_version", n))
             warm = self._steps < hp.warmup_steps
+            if warm and not self._bc_done and len(self._bc_obs) * n < 100_000:
+                self._bc_obs.append(real_next.copy())
+                self._bc_opt.append(self._rule_options(dom))
+            if not warm and not self._bc_done:
+                self._clone_rule()
             probs = None if warm else self.hssp.probs_batch(real_next)
             reasons = self.options.step(dom, wp, pv, probs, self._option, corr > hp.deadlock_correction)
             if warm:  # the rule: an option ends when the domain asks for another mode
@@ -399,8 +460,12 @@ class CDHSSRL(Agent):
                             out = self.hssp.update()
                             self._hssp_stats = {k: out.get(f"hssp_{k}", math.nan) for k in _HSSP_KEYS}
                             self.hssp.check_collapse(self._steps)
-                        else:
+                        elif self._bc_done:
                             self.hssp.done_transitions = []  # rule options are not pi_H's: no PPO on them
+                        else:  # kept (up to 8 batches) for the value fit of the clone
+                            self._bc_trans = getattr(self, "_bc_trans", []) + self.hssp.done_transitions
+                            self._bc_trans = self._bc_trans[-8 * self.hssp.batch:]
+                            self.hssp.done_transitions = []
             self._start_options(ended, next_obs, dom, [self._cur[i].obs for i in ended])
             self._switch_w.extend((self._option != old)[~done].astype(float).tolist())
             next_cond = self._eye[self._option]
@@ -477,6 +542,7 @@ class CDHSSRL(Agent):
         out["risk"] = sum(self._risk_w) / len(self._risk_w) if self._risk_w else nan
         out["correction"] = sum(self._corr_w) / len(self._corr_w) if self._corr_w else nan
         out["deadlocks"] = float(self._deadlocks)
+        out |= self._bc_stats
         return out
 
     @property
@@ -525,6 +591,7 @@ class CDHSSRL(Agent):
 
     def state_dict(self) -> dict[str, Any]:
         return {"ablation": self.ablation, "env_steps": self._steps, "updates": self._updates_done,
+                "bc_done": bool(self._bc_done),
                 "sac": self.sac.state_dict(), "hssp": None if self.hssp is None else self.hssp.state_dict(),
                 "tracker": self.tracker.state_dict(), "rng": capture_rng(self._generators())}
 
@@ -539,6 +606,7 @@ class CDHSSRL(Agent):
         restore_rng(state["rng"], self._generators())
         self._steps = int(state["env_steps"])
         self._updates_done = int(state["updates"])
+        self._bc_done = bool(state.get("bc_done", True))
         self._obs = None  # the episodes in progress restart from fresh resets
 
     def close(self) -> None:

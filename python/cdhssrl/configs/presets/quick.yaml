@@ -5,10 +5,10 @@
 # one SAC update per 16 env steps; a 0.995 per-step discount (a 10 s horizon at 20 Hz)
 # with 3-step returns; 75 s training episodes of which half start at a random point of
 # the plan; options from the rule-based switch for the first 100k env steps (warm-up).
-total_steps: 300000
-eval_every: 50000
+total_steps: 600000
+eval_every: 100000
 eval_episodes: 10
-checkpoint_every: 25000
+checkpoint_every: 50000
 log_every: 2000
 agent:
   num_envs: 16
