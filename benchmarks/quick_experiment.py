@@ -1,7 +1,7 @@
 """The quick-preset experiment: CD-HSSRL, the A2 flat ablation and the reference
 controller on CrossDomain-v0 (the three tasks mixed, ode backend), 5 seeds.
 
-For each method and seed: ``cdhssrl train --preset quick`` (at most 100k environment
+For each method and seed: ``cdhssrl train --preset quick`` (the preset's environment
 steps), then ``cdhssrl eval`` of its best validation checkpoint on the first ``--episodes``
 test episodes. The reference controller needs no training: it is evaluated once on the
 same episodes (it is deterministic; its seed only matters with perception noise).
@@ -60,15 +60,33 @@ def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None)
             "steps": res.get("steps"), "best_step": res.get("best_step")}
 
 
+def _finished(out: Path, todo: list[tuple[str, int]]) -> list[dict[str, Any]]:
+    """The runs of ``todo`` that have test metrics under ``out`` (wall times from the train
+    command's results.json; reference runs have none)."""
+    rows = []
+    for method, seed in todo:
+        run = out / method / f"seed{seed}"
+        mf = run / "test" / "metrics.json"
+        if not mf.exists():
+            continue
+        res = json.loads((run / "results.json").read_text()) if (run / "results.json").exists() else {}
+        rows.append({"method": method, "seed": seed, "metrics": json.loads(mf.read_text())["metrics"],
+                     "train_s": float(res.get("wall_time", 0.0)), "total_s": float("nan"),
+                     "steps": res.get("steps"), "best_step": res.get("best_step")})
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--methods", nargs="+", default=["cdhssrl", "a2_flat"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--steps", type=int, default=None, help="override the preset's 100k steps")
+    ap.add_argument("--steps", type=int, default=None, help="override the preset's steps")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--out", default="runs/quick")
+    ap.add_argument("--report-only", action="store_true",
+                    help="train and evaluate nothing: aggregate the finished runs found under --out")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -76,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_reference:
         todo.append(("reference", args.seeds[0]))
     results: list[dict[str, Any]] = []
+    if args.report_only:
+        results = _finished(out, todo)
+        todo = []
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futs = [pool.submit(run_one, m, s, out, args.episodes, args.steps) for m, s in todo]
         for f in futs:
