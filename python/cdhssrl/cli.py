@@ -1,4 +1,4 @@
-"""The ``cdhssrl`` command line: ``cdhssrl plan | demo | train | eval | render``.
+"""The ``cdhssrl`` command line: ``cdhssrl plan | demo | train | eval | render | experiment``.
 
 Run ``cdhssrl <command> --help`` for the options of each command.
 """
@@ -104,6 +104,38 @@ def _add_render_parser(sub: Any) -> None:
     p.add_argument("--out", default="out/render", help="output folder (default out/render)")
 
 
+def _add_experiment_parser(sub: Any) -> None:
+    p = sub.add_parser("experiment", help="run the paper's tables and figures from specs (docs/experiments.md)",
+                       description="Experiment specs (YAML; shipped ones by name: table1..table7, figure5, "
+                       "figure8, figure9, figure10) expanded into runs, executed and reported.")
+    esub = p.add_subparsers(dest="experiment_command", required=True, metavar="ACTION")
+    r = esub.add_parser("run", help="train and evaluate every run of the specs (resumable)",
+                        description="Expands the specs into runs (train, then evaluate on the test split under "
+                        "each condition), skips finished runs, resumes interrupted ones from their last "
+                        "checkpoint, retries failed ones once.")
+    r.add_argument("specs", nargs="+", metavar="SPEC", help="a spec file or a shipped spec's name")
+    r.add_argument("--executor", choices=("local",), default="local", help="local (worker processes); "
+                   "the Ray executor is not built yet")
+    r.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    r.add_argument("--out", default="runs/experiments", help="runs root (default runs/experiments)")
+    r.add_argument("--preset", help="smoke | quick | paper (default: each spec's)")
+    r.add_argument("--retries", type=int, default=1, help="retries of a failed run (default 1)")
+    r.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
+    r.add_argument("--code-version", help="pin the code version the runs are keyed by (default: the git "
+                   "commit, +dirty.<hash> for local changes; or $CDHSSRL_CODE_VERSION)")
+    r.add_argument("--dry-run", action="store_true", help="list the runs and their state; run nothing")
+    q = esub.add_parser("report", help="tables (Markdown, CSV, LaTeX) and figures (PNG, PDF) of the specs",
+                        description="Aggregates the finished runs of each spec over seeds (mean and Student-t "
+                        "95 % interval) into <out>/<spec>.md, .csv, .tex and, for figures, .png and .pdf.")
+    q.add_argument("specs", nargs="+", metavar="SPEC", help="a spec file or a shipped spec's name")
+    q.add_argument("--out", required=True, help="report folder")
+    q.add_argument("--runs", default="runs/experiments", help="runs root (default runs/experiments)")
+    q.add_argument("--preset", help="smoke | quick | paper (default: each spec's)")
+    q.add_argument("--allow-mixed", action="store_true", help="accept runs of several code versions "
+                   "(the outputs then name them)")
+    q.add_argument("--code-version", help="use only the runs of this code version")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cdhssrl`` command."""
     parser = argparse.ArgumentParser(prog="cdhssrl", description=__doc__.splitlines()[0])
@@ -116,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train_parser(sub)
     _add_eval_parser(sub)
     _add_render_parser(sub)
+    _add_experiment_parser(sub)
     return parser
 
 
@@ -260,12 +293,42 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from .experiments import code_version, plan_runs, run_experiments, write_report
+    from .experiments.executor import run_complete
+    from .experiments.store import run_dir
+
+    if args.experiment_command == "report":
+        written = write_report(args.specs, runs=args.runs, out=args.out, preset=args.preset,
+                               allow_mixed=args.allow_mixed, code_version=args.code_version)
+        print(f"wrote {len(written)} files to {args.out}")
+        return 0
+    if args.workers < 1:
+        raise ValueError(f"--workers: expected a positive integer, got {args.workers}")
+    version = code_version(args.code_version)
+    if args.dry_run:
+        plans = plan_runs(args.specs, preset=args.preset, code_version=version)
+        for p in plans:
+            state = "done" if run_complete(args.out, p) else "todo"
+            print(f"{state}  {run_dir(args.out, p)}  ({len(p.evals)} evaluations; {', '.join(p.specs)})")
+        print(f"{len(plans)} runs, code version {version}")
+        return 0
+    res = run_experiments(args.specs, out=args.out, workers=args.workers, preset=args.preset, code_version=version,
+                          retries=args.retries, threads=args.threads,
+                          command=["cdhssrl", *(sys.argv[1:] if sys.argv else [])])
+    print(f"{res.total} runs: {len(res.skipped)} already done, {len(res.done)} done now, {len(res.failed)} failed, "
+          f"{len(res.busy)} busy (locked by another worker)")
+    for rid, err in res.failed.items():
+        print(f"failed {rid}: {err}", file=sys.stderr)
+    return 0 if res.ok else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cdhssrl`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
     handlers = {"plan": _cmd_plan, "demo": _cmd_demo, "train": _cmd_train, "eval": _cmd_eval,
-                "render": _cmd_render}
+                "render": _cmd_render, "experiment": _cmd_experiment}
     try:
         return handlers[args.command](args)
     except (ValueError, TypeError, FileNotFoundError) as exc:

@@ -1,0 +1,23 @@
+name: table1
+kind: table
+title: "Table 1: comparison on the four benchmarks"
+caption: "Test split of each benchmark; SSI and CTS on crossdomain only (the other benchmarks have no medium transition)."
+# The baselines of issue #11 join as they are registered: add their registry names to
+# methods (and to pending until they exist); a pending method is a missing cell.
+methods: [cdhssrl, reference]
+pending: []
+benchmarks: [crossdomain, water, dynamic_water, land]
+tasks: [mixed]
+seeds: [0, 1, 2, 3, 4]
+preset: quick
+test_episodes: 100
+dynamics: ode
+metrics: [SR, CR, APL, EC]
+benchmark_metrics: {crossdomain: [SSI, CTS]}
+presets:
+  # smoke: a pipeline check (CI): one seed, 2 test episodes of at most 300 steps, planar dynamics
+  smoke: {seeds: [0], test_episodes: 2, dynamics: planar, train: {env: {max_steps: 300}}}
+  # quick: sized for the 2-core machine (the full quick sweep is sized in a later session)
+  quick: {seeds: [0, 1, 2], test_episodes: 20}
+  # paper: 5 seeds, 100 test episodes (the whole test split where it is smaller)
+  paper: {seeds: [0, 1, 2, 3, 4], test_episodes: 100}
