@@ -80,7 +80,8 @@ def build_report(spec: ExperimentSpec, index: RunIndex, *, preset: str | None = 
     spec = spec.resolved(preset)
     cols = _columns(spec)
     rows: list[dict[str, Any]] = []
-    versions: Counter[str] = Counter()
+    versions: Counter[str] = Counter()  # distinct run folders per code version
+    seen_folders: set[Path] = set()
     where: dict[str, str] = {}
     runs_used: list[str] = []
     for cell in cells(spec):
@@ -91,7 +92,9 @@ def build_report(spec: ExperimentSpec, index: RunIndex, *, preset: str | None = 
             if hit is None:
                 continue
             folder, m, metrics = hit
-            versions[m["code_version"]] += 1
+            if folder not in seen_folders:
+                seen_folders.add(folder)
+                versions[m["code_version"]] += 1
             where.setdefault(m["code_version"], f"{cell.method} {cell.benchmark} {cell.condition} seed {seed}")
             runs_used.append(str(folder.relative_to(index.root)))
             per_seed.append({k: _num(metrics.get(k)) for k in cols})
@@ -102,13 +105,17 @@ def build_report(spec: ExperimentSpec, index: RunIndex, *, preset: str | None = 
                      "status": "pending" if cell.pending else ("missing" if not per_seed else
                                                                "partial" if len(per_seed) < len(cell.entries) else "ok")})
     if len(versions) > 1 and not allow_mixed:
-        lines = "; ".join(f"{v} ({n} runs, e.g. {where[v]})" for v, n in versions.most_common())
+        lines = "; ".join(f"{v} ({_runs(n)}, e.g. {where[v]})" for v, n in versions.most_common())
         raise MixedVersions(f"{spec.name}: the runs come from {len(versions)} code versions: {lines}; "
                             "rerun the sweep on one version, or pass --allow-mixed")
     return {"spec": spec, "columns": cols, "rows": rows, "versions": dict(versions), "runs": sorted(set(runs_used))}
 
 
 # ---------------------------------------------------------------------- text
+def _runs(n: int) -> str:
+    return f"{n} run" + ("" if n == 1 else "s")
+
+
 def _provenance(rep: dict[str, Any]) -> list[str]:
     spec: ExperimentSpec = rep["spec"]
     versions = rep["versions"]
@@ -118,7 +125,7 @@ def _provenance(rep: dict[str, Any]) -> list[str]:
         v = next(iter(versions))
         ver = f"commit {commit_of(v)}" + (f" (code version {v})" if v != commit_of(v) else "")
     else:
-        ver = "MIXED code versions: " + ", ".join(f"{v} ({n} runs)" for v, n in sorted(versions.items()))
+        ver = "MIXED code versions: " + ", ".join(f"{v} ({_runs(n)})" for v, n in sorted(versions.items()))
     eps = sorted({(r["cell"].benchmark, r["cell"].episodes) for r in rep["rows"]})
     ep_txt = ", ".join(f"{b} {n}" for b, n in dict(eps).items())
     out = [f"Produced by {ver}; preset {spec.preset}; test split, episodes per run: {ep_txt}; "
@@ -264,6 +271,7 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
         note += " · SMOKE: values meaningless"
     if kind == "bars":
         benches = list(spec.benchmarks)
+        first = rows[0]["cell"].condition if rows else "nominal"  # bars of the first (or only) condition
         fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics) + 1, 3.4), squeeze=False)
         width = 0.8 / max(len(methods), 1)
         for ax, k in zip(axes[0], metrics):
@@ -271,7 +279,7 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
                 ys, es = [], []
                 for b in benches:
                     r = next((r for r in rows if r["cell"].benchmark == b and r["cell"].method == meth
-                              and r["cell"].condition == "nominal"), None)
+                              and r["cell"].condition == first), None)
                     y, e = _mean_ci(r, k) if r is not None and k in r["shown"] else (math.nan, 0.0)
                     ys.append(y)
                     es.append(e)
