@@ -144,7 +144,9 @@ def _label_cols(rep: dict[str, Any]) -> list[str]:
     labels = []
     if len({r["cell"].benchmark for r in rows}) > 1:
         labels.append("benchmark")
-    if len({r["cell"].task for r in rows}) > 1 or spec.tasks != ("mixed",) and "crossdomain" in spec.benchmarks:
+    task_axis = any(c.kind == "task" for c in spec.conditions)  # then the condition names the task
+    if not task_axis and (len({r["cell"].task for r in rows}) > 1
+                          or spec.tasks != ("mixed",) and "crossdomain" in spec.benchmarks):
         labels.append("task")
     if spec.conditions:
         labels.append("condition")
@@ -291,7 +293,7 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
     elif kind == "ablation":
         base = f["baseline"]
         others = [m for m in methods if m != base]
-        fig, ax = plt.subplots(figsize=(1.2 * len(metrics) * max(len(others), 1) / 2 + 3, 3.6))
+        fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(metrics) + 2.5), 3.6))
         width = 0.8 / max(len(others), 1)
         bench = spec.benchmarks[0]
         ref = next((r for r in rows if r["cell"].method == base and r["cell"].benchmark == bench), None)
