@@ -114,8 +114,11 @@ def _add_experiment_parser(sub: Any) -> None:
                         "each condition), skips finished runs, resumes interrupted ones from their last "
                         "checkpoint, retries failed ones once.")
     r.add_argument("specs", nargs="+", metavar="SPEC", help="a spec file or a shipped spec's name")
-    r.add_argument("--executor", choices=("local",), default="local", help="local (worker processes); "
-                   "the Ray executor is not built yet")
+    r.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local (worker processes, default) or ray (one Ray task per run)")
+    r.add_argument("--ray-address", help="an existing Ray cluster (default: a local ray.init())")
+    r.add_argument("--cpus-per-run", type=float, default=1.0, help="Ray: CPUs per run (default 1)")
+    r.add_argument("--gpus-per-run", type=float, default=0.0, help="Ray: GPUs per run (default 0)")
     r.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     r.add_argument("--out", default="runs/experiments", help="runs root (default runs/experiments)")
     r.add_argument("--preset", help="smoke | quick | paper (default: each spec's)")
@@ -305,6 +308,10 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         return 0
     if args.workers < 1:
         raise ValueError(f"--workers: expected a positive integer, got {args.workers}")
+    if args.cpus_per_run <= 0 or args.gpus_per_run < 0:
+        raise ValueError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
+    if args.executor == "local" and (args.ray_address or args.gpus_per_run):
+        raise ValueError("--ray-address and --gpus-per-run need --executor ray")
     version = code_version(args.code_version)
     if args.dry_run:
         plans = plan_runs(args.specs, preset=args.preset, code_version=version)
@@ -314,7 +321,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         print(f"{len(plans)} runs, code version {version}")
         return 0
     res = run_experiments(args.specs, out=args.out, workers=args.workers, preset=args.preset, code_version=version,
-                          retries=args.retries, threads=args.threads,
+                          retries=args.retries, threads=args.threads, executor=args.executor,
+                          ray_address=args.ray_address, cpus_per_run=args.cpus_per_run, gpus_per_run=args.gpus_per_run,
                           command=["cdhssrl", *(sys.argv[1:] if sys.argv else [])])
     print(f"{res.total} runs: {len(res.skipped)} already done, {len(res.done)} done now, {len(res.failed)} failed, "
           f"{len(res.busy)} busy (locked by another worker)")

@@ -399,3 +399,39 @@ def test_dry_run_lists_runs(tmp_path, capsys) -> None:
     assert out.count("todo  ") == 2 and "2 runs, code version vA" in out
     assert not (tmp_path / "r").exists()
     np.testing.assert_equal(len(expand(load_spec(spec), code_version="vA")), 2)
+
+
+# ---------------------------------------------------------------------- Ray
+def test_ray_executor_without_ray_is_a_clear_error(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    spec = _spec(tmp_path, seeds=[0])
+    with pytest.raises(ValueError, match="needs the ray package"):
+        run_experiments([spec], out=tmp_path / "r", code_version="vA", executor="ray")
+    assert main(["experiment", "run", str(spec), "--executor", "local", "--gpus-per-run", "1",
+                 "--out", str(tmp_path / "r")]) == 2
+    assert "--executor ray" in capsys.readouterr().err
+
+
+def test_ray_executor_gives_the_local_executor_results(tmp_path) -> None:
+    """Two smoke runs (reference, a2_flat) under both executors: the same folders, metrics
+    and episodes. Needs the optional ray package (``pip install 'cdhssrl[ray]'``)."""
+    pytest.importorskip("ray", reason="the Ray executor needs the optional ray package (cdhssrl[ray])")
+    spec = _spec(tmp_path, name="two", methods=["reference", "a2_flat"], seeds=[0])
+    outs = {}
+    for ex in ("local", "ray"):
+        root = tmp_path / ex
+        r = subprocess.run(_cli("experiment", "run", str(spec), "--executor", ex, "--workers", "2", "--out",
+                                str(root), "--code-version", "vA"), capture_output=True, timeout=600)
+        assert r.returncode == 0, r.stdout.decode() + r.stderr.decode()
+        outs[ex] = root
+    plans = expand(load_spec(spec), code_version="vA")
+    assert len(plans) == 2
+    for plan in plans:
+        a, b = run_dir(outs["local"], plan), run_dir(outs["ray"], plan)
+        assert read_manifest(a)["status"] == read_manifest(b)["status"] == "done"
+        for e in plan.evals:
+            ma = json.loads((a / "eval" / e.eval_id / "metrics.json").read_text())
+            mb = json.loads((b / "eval" / e.eval_id / "metrics.json").read_text())
+            assert ma == mb
+            assert (a / "eval" / e.eval_id / "episodes.npz").read_bytes() == \
+                (b / "eval" / e.eval_id / "episodes.npz").read_bytes()

@@ -1,4 +1,4 @@
-"""The local executor: runs of one or more specs on worker processes of this machine.
+"""The executors: runs of one or more specs on worker processes of this machine, or on Ray.
 
 :func:`run_experiments` expands the specs, merges runs they share, skips runs whose
 evaluations are all complete (:func:`cdhssrl.experiments.store.eval_complete`), and starts
@@ -7,13 +7,15 @@ one worker process per run (``python -m cdhssrl.experiments.worker``), at most
 SIGKILL) is recorded in the run's manifest and retried ``retries`` times (default once);
 the retry resumes training from the run's last checkpoint. A run locked by another
 process (another ``experiment run`` on the same folder) is left to it and reported as
-busy. One progress line per event: runs done, failed, running, elapsed time and an ETA
+busy. The Ray executor runs the same worker command as a Ray task per run (its CPU and
+GPU needs declared); the scheduling, retries and records are the same. One progress line per event: runs done, failed, running, elapsed time and an ETA
 (mean wall time of the runs finished so far x the runs left / workers).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import signal
 import socket
@@ -79,11 +81,95 @@ def _signal_name(code: int) -> str:
         return f"signal {-code}"
 
 
+class _LocalLauncher:
+    """Worker processes on this machine."""
+
+    name = "local"
+
+    def start(self, folder: Path, log: Any) -> Any:
+        return subprocess.Popen([sys.executable, "-m", "cdhssrl.experiments.worker", str(folder / "job.json")],
+                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=dict(os.environ))
+
+    def poll(self, handle: Any) -> int | None:
+        return handle.poll()
+
+    def pid(self, handle: Any) -> str:
+        return f"pid {handle.pid}"
+
+    def interrupt(self, handle: Any) -> None:
+        try:
+            handle.wait(timeout=30)  # the workers got the SIGINT too and save a checkpoint
+        except subprocess.TimeoutExpired:
+            handle.kill()
+
+    def close(self) -> None:
+        pass
+
+
+def _ray_task(job_path: str, log_path: str) -> int:
+    """A Ray task: the worker process on the Ray node (the run folder on a shared file system)."""
+    with open(log_path, "ab") as log:
+        return subprocess.run([sys.executable, "-m", "cdhssrl.experiments.worker", job_path], stdout=log,
+                              stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, check=False).returncode
+
+
+class _RayLauncher:
+    """Each run a Ray task with ``cpus`` CPUs (and ``gpus`` GPUs); ``address`` an existing
+    cluster (``ray.init(address=...)``), else a local instance of ``workers`` CPUs."""
+
+    name = "ray"
+
+    def __init__(self, *, address: str | None, workers: int, cpus: float, gpus: float) -> None:
+        try:
+            import ray
+        except ImportError as exc:
+            raise ValueError("executor: the ray executor needs the ray package (pip install 'cdhssrl[ray]' "
+                             "or pip install ray)") from exc
+        self.ray = ray
+        env = {k: os.environ[k] for k in ("PYTHONPATH", "CDHSSRL_CODE_VERSION", "CDHSSRL_CORE_DIR") if k in os.environ}
+        kw: dict[str, Any] = {"log_to_driver": False, "runtime_env": {"env_vars": env} if env else None}
+        if address:
+            ray.init(address=address, **kw)
+        else:
+            ray.init(num_cpus=max(1, int(math.ceil(workers * cpus))), include_dashboard=False, **kw)
+        self.task = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0)(_ray_task)
+
+    def start(self, folder: Path, log: Any) -> Any:
+        log.close()  # the task appends to log.txt itself (on its node)
+        return self.task.remote(str(folder / "job.json"), str(folder / "log.txt"))
+
+    def poll(self, handle: Any) -> int | None:
+        ready, _ = self.ray.wait([handle], timeout=0)
+        if not ready:
+            return None
+        try:
+            return int(self.ray.get(handle))
+        except Exception:  # noqa: BLE001 - a task lost with its node: a failed attempt
+            return -int(signal.SIGKILL)
+
+    def pid(self, handle: Any) -> str:
+        return f"ray task {handle.task_id().hex()[:12]}"
+
+    def interrupt(self, handle: Any) -> None:
+        self.ray.cancel(handle)
+
+    def close(self) -> None:
+        self.ray.shutdown()
+
+
 def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, workers: int = 1,
                     preset: str | None = None, code_version: str, retries: int = 1, threads: int = 1,
                     command: Sequence[str] | None = None, stream: TextIO | None = None,
-                    poll_s: float = 0.2) -> SweepResult:
-    """Runs every run of ``specs`` under ``out`` (see the module docstring)."""
+                    poll_s: float = 0.2, executor: str = "local", ray_address: str | None = None,
+                    cpus_per_run: float = 1.0, gpus_per_run: float = 0.0) -> SweepResult:
+    """Runs every run of ``specs`` under ``out`` (see the module docstring).
+
+    ``executor``: ``local`` (worker processes here) or ``ray`` (Ray tasks of
+    ``cpus_per_run`` CPUs and ``gpus_per_run`` GPUs on the cluster at ``ray_address``, or
+    on a local ``ray.init()``); the same runs and results either way.
+    """
+    if executor not in ("local", "ray"):
+        raise ValueError(f"executor: unknown executor {executor!r}; expected local or ray")
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers: expected a positive integer, got {workers!r}")
     if not isinstance(retries, int) or retries < 0:
@@ -112,7 +198,13 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
               f"{len(res.failed)} failed, {len(running)} running) elapsed {_fmt_s(time.monotonic() - t0)} "
               f"ETA {eta} | {event}", file=stream, flush=True)
 
-    progress(f"{len(plans)} runs, {len(queue)} to do, {workers} worker(s), code version {code_version}")
+    progress(f"{len(plans)} runs, {len(queue)} to do, {workers} worker(s), {executor} executor, "
+             f"code version {code_version}")
+    if not queue:
+        res.wall_time = time.monotonic() - t0
+        return res
+    launcher: Any = (_LocalLauncher() if executor == "local" else
+                     _RayLauncher(address=ray_address, workers=workers, cpus=cpus_per_run, gpus=gpus_per_run))
 
     def start(plan: RunPlan) -> None:
         folder = run_dir(root, plan)
@@ -122,11 +214,10 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
         log = open(folder / "log.txt", "ab")
         log.write(f"\n==== {utc_now()} attempt on {socket.gethostname()} ====\n".encode())
         log.flush()
-        proc = subprocess.Popen([sys.executable, "-m", "cdhssrl.experiments.worker", str(folder / "job.json")],
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=dict(os.environ))
+        proc = launcher.start(folder, log)
         tries[plan.run_id] = tries.get(plan.run_id, 0) + 1
         running[plan.run_id] = (proc, plan, time.monotonic(), log)
-        progress(f"start {folder.name} (pid {proc.pid}, try {tries[plan.run_id]})")
+        progress(f"start {folder.name} ({launcher.pid(proc)}, try {tries[plan.run_id]})")
 
     def record_signal(plan: RunPlan, code: int, t_start: float) -> str:
         folder = run_dir(root, plan)
@@ -151,10 +242,11 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
             time.sleep(poll_s)
             for rid in list(running):
                 proc, plan, t_start, log = running[rid]
-                code = proc.poll()
+                code = launcher.poll(proc)
                 if code is None:
                     continue
-                log.close()
+                if not log.closed:
+                    log.close()
                 del running[rid]
                 name = run_dir(root, plan).name
                 if code == 0 and run_complete(root, plan):
@@ -179,11 +271,10 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
                     progress(f"failed {name}: {err}; giving up after {tries[rid]} tries")
     except KeyboardInterrupt:
         for proc, _, _, _ in running.values():
-            try:
-                proc.wait(timeout=30)  # the workers got the SIGINT too and save a checkpoint
-            except subprocess.TimeoutExpired:
-                proc.kill()
+            launcher.interrupt(proc)
         raise
+    finally:
+        launcher.close()
     res.wall_time = time.monotonic() - t0
     progress("finished" + (f"; failed: {', '.join(res.failed)}" if res.failed else ""))
     return res

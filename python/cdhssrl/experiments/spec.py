@@ -21,7 +21,7 @@ train and how to evaluate it::
     conditions:                 # optional; axes varied one at a time
       - {name: current_speed, kind: env, values: [0.0, 0.5, 1.0, 1.5]}
     train: {}                   # further TrainConfig keys (total_steps, env, agent, ...)
-    presets:                    # per-preset overrides of seeds, test_episodes, dynamics, train
+    presets:                    # per-preset overrides of seeds, test_episodes, dynamics, device, train
       smoke: {seeds: [0], test_episodes: 2, dynamics: planar}
 
 A figure can take its runs from a table: ``from: table1`` (then only ``name``, ``kind``,
@@ -64,7 +64,7 @@ METRICS = ("SR", "CR", "SVR", "SVR_step", "APL", "ANT", "EC", "SSI", "CTS", "CTS
 RUN_KEYS = ("methods", "pending", "benchmarks", "tasks", "seeds", "preset", "test_episodes", "dynamics", "device",
             "conditions", "train", "presets")
 TOP_KEYS = ("name", "kind", "title", "caption", "from", "metrics", "benchmark_metrics", "figure", *RUN_KEYS)
-PRESET_OVERRIDE_KEYS = ("seeds", "test_episodes", "dynamics", "train")
+PRESET_OVERRIDE_KEYS = ("seeds", "test_episodes", "dynamics", "device", "train")
 CONDITION_KEYS = ("name", "kind", "values", "label")
 FIGURE_KEYS = ("type", "metrics", "baseline", "title")
 #: TrainConfig keys a spec's ``train`` section may not set (the spec's own keys do).
@@ -156,6 +156,8 @@ class ExperimentSpec:
             out.test_episodes = over["test_episodes"]
         if "dynamics" in over:
             out.dynamics = over["dynamics"]
+        if "device" in over:
+            out.device = over["device"]
         if "train" in over:
             out.train = _merge_train(out.train, over["train"])
         out.presets = {}
@@ -343,6 +345,10 @@ def load_spec(spec: str | os.PathLike[str], *, _seen: tuple[str, ...] = ()) -> E
             if over["dynamics"] not in DYNAMICS:
                 raise _err(f"{w}.dynamics", f"unknown dynamics {over['dynamics']!r}; expected one of {', '.join(DYNAMICS)}")
             o["dynamics"] = over["dynamics"]
+        if "device" in over:
+            if over["device"] not in DEVICES:
+                raise _err(f"{w}.device", f"unknown device {over['device']!r}; expected one of {', '.join(DEVICES)}")
+            o["device"] = over["device"]
         if "train" in over:
             o["train"] = _train_section(f"{w}.train", over["train"])
         presets[p] = o

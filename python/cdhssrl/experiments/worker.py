@@ -119,8 +119,11 @@ def _run_locked(folder: Path, job: dict[str, Any]) -> int:
     torch.set_num_threads(max(1, int(job.get("threads", 1))))
     plan = job["plan"]
     m = load_or_new_manifest(folder, job)
+    from ..training import resolve_device
+
     attempt: dict[str, Any] = {"start": utc_now(), "end": None, "pid": os.getpid(), "host": socket.gethostname(),
-                               "status": "running", "command": job.get("command")}
+                               "status": "running", "command": job.get("command"),
+                               "device": str(resolve_device(plan["config"]["device"]))}
     m["attempts"].append(attempt)
     m["status"] = "running"
     m["start"] = m.get("start") or attempt["start"]

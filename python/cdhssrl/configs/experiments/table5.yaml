@@ -17,5 +17,5 @@ presets:
   smoke: {seeds: [0], test_episodes: 2, dynamics: planar, train: {env: {max_steps: 300}}}
   # quick: sized for the 2-core machine (the full quick sweep is sized in a later session)
   quick: {seeds: [0, 1, 2], test_episodes: 20}
-  # paper: 5 seeds, 100 test episodes (the whole test split where it is smaller)
-  paper: {seeds: [0, 1, 2, 3, 4], test_episodes: 100}
+  # paper: 5 seeds, 100 test episodes (the whole test split where it is smaller), a GPU when there is one
+  paper: {seeds: [0, 1, 2, 3, 4], test_episodes: 100, device: auto}
