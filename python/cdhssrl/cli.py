@@ -106,8 +106,8 @@ def _add_render_parser(sub: Any) -> None:
 
 def _add_experiment_parser(sub: Any) -> None:
     p = sub.add_parser("experiment", help="run the paper's tables and figures from specs (docs/experiments.md)",
-                       description="Experiment specs (YAML; shipped ones by name: table1..table7, figure5, "
-                       "figure8, figure9, figure10) expanded into runs, executed and reported.")
+                       description="Experiment specs (YAML; shipped ones by name: table1..table7, "
+                       "figure5..figure10) expanded into runs, executed and reported.")
     esub = p.add_subparsers(dest="experiment_command", required=True, metavar="ACTION")
     r = esub.add_parser("run", help="train and evaluate every run of the specs (resumable)",
                         description="Expands the specs into runs (train, then evaluate on the test split under "

@@ -43,7 +43,7 @@ def _spec(tmp_path: Path, name: str = "tiny", **over) -> Path:
 # ---------------------------------------------------------------------- specs
 def test_every_shipped_spec_validates_and_covers_the_paper() -> None:
     names = set(list_specs())
-    assert {f"table{k}" for k in range(1, 8)} | {"figure5", "figure8", "figure9", "figure10"} <= names
+    assert {f"table{k}" for k in range(1, 8)} | {f"figure{k}" for k in range(5, 11)} <= names
     t1 = load_spec("table1")
     assert set(t1.benchmarks) == {"crossdomain", "water", "dynamic_water", "land"}
     assert set(t1.benchmark_metrics["crossdomain"]) == {"SSI", "CTS"}
@@ -241,6 +241,27 @@ def test_report_cells_and_files(reference_sweep) -> None:
     assert "| noise_std=0.3 | future_baseline | 0/2 | pending" in md
     tex = (out / "ref.tex").read_text()
     assert r"\begin{tabular}" in tex and "vA" in tex and r"$\pm$" in tex and r"future\_baseline" in tex
+
+
+def test_episode_figures_from_a_tables_runs(reference_sweep) -> None:
+    tmp, spec, root, _ = reference_sweep
+    specs = []
+    for name, kind in (("traj", "trajectories"), ("modes", "modes")):
+        p = tmp / f"{name}.yaml"
+        p.write_text(yaml.safe_dump({"name": name, "kind": "figure", "title": name, "from": "ref",
+                                     "figure": {"type": kind, "condition": "noise_std=0.3", "episode": 0}}))
+        specs.append(p)
+    bad = tmp / "badfig.yaml"
+    bad.write_text(yaml.safe_dump({"name": "badfig", "kind": "figure", "from": "ref",
+                                   "figure": {"type": "modes", "condition": "noise_std=9"}}))
+    with pytest.raises(ValueError, match="unknown condition 'noise_std=9'"):
+        load_spec(bad)
+    out = tmp / "episode_figs"
+    write_report(specs, runs=root, out=out)
+    for name in ("traj", "modes"):
+        assert (out / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert (out / f"{name}.pdf").read_bytes()[:5] == b"%PDF-"
+    assert {"figure6", "figure7"} <= set(list_specs())
 
 
 def test_rerun_skips_finished_runs(reference_sweep) -> None:

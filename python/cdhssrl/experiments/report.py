@@ -86,12 +86,13 @@ def build_report(spec: ExperimentSpec, index: RunIndex, *, preset: str | None = 
     runs_used: list[str] = []
     for cell in cells(spec):
         shown = set(spec.metrics) | set(spec.benchmark_metrics.get(cell.benchmark, ()))
-        per_seed, seeds = [], []
+        per_seed, seeds, hits = [], [], []
         for seed, key, eval_id in cell.entries:
             hit = index.lookup(key, eval_id, code_version)
             if hit is None:
                 continue
             folder, m, metrics = hit
+            hits.append((seed, folder / "eval" / eval_id))
             if folder not in seen_folders:
                 seen_folders.add(folder)
                 versions[m["code_version"]] += 1
@@ -100,7 +101,7 @@ def build_report(spec: ExperimentSpec, index: RunIndex, *, preset: str | None = 
             per_seed.append({k: _num(metrics.get(k)) for k in cols})
             seeds.append(seed)
         agg = aggregate(per_seed) if per_seed else {}
-        rows.append({"cell": cell, "seeds": seeds, "expected": len(cell.entries) if not cell.pending else len(spec.seeds),
+        rows.append({"cell": cell, "seeds": seeds, "hits": hits, "expected": len(cell.entries) if not cell.pending else len(spec.seeds),
                      "values": {k: agg.get(k) for k in cols if k in shown}, "shown": shown,
                      "status": "pending" if cell.pending else ("missing" if not per_seed else
                                                                "partial" if len(per_seed) < len(cell.entries) else "ok")})
@@ -253,6 +254,65 @@ def _mean_ci(r: dict[str, Any], k: str) -> tuple[float, float]:
     return float(v[0]), float(v[1]) if math.isfinite(v[1]) else 0.0
 
 
+def _episode_map(log: Any) -> tuple[Any, Any, Any]:
+    """The domain grid, extent and obstacles of a logged episode's world (rebuilt from its id)."""
+    from ..envs.navigation import NavigationEnv
+
+    info = log.extra.get("env")
+    if not isinstance(info, dict):
+        return None, None, None
+    env = NavigationEnv(info["benchmark"], task=info.get("task"), dynamics=info.get("dynamics", "ode"),
+                        split="test", **dict(info.get("env") or {}))
+    try:
+        env.reset(options={"episode": int(log.episode)})
+        spec = env.spec_
+        obstacles = getattr(spec.terrain, "obstacles", None)
+        domain = spec.costmap.domain
+        if obstacles is not None and getattr(obstacles, "shape", None) != domain.shape:
+            obstacles = None
+        return domain, spec.terrain.extent, obstacles
+    finally:
+        env.close()
+
+
+def _episode_figure(rep: dict[str, Any], kind: str, note: str) -> Any:
+    """Figures 6 and 7: one test episode (``figure.episode``, default 0) of the first seed
+    of every method under ``figure.condition`` (default: the first), drawn by
+    :mod:`cdhssrl.plots.episodes` (trajectories coloured by mode on the map; mode timelines)."""
+    from ..episodes import load_npz
+    from ..plots.episodes import plot_mode_timeline, plot_trajectories
+
+    spec: ExperimentSpec = rep["spec"]
+    f = spec.figure or {}
+    rows = rep["rows"]
+    cond = f.get("condition") or (rows[0]["cell"].condition if rows else "nominal")
+    k = int(f.get("episode", 0))
+    logs, labels = [], []
+    for r in rows:
+        c = r["cell"]
+        if c.condition != cond or c.benchmark != spec.benchmarks[0] or not r["hits"]:
+            continue
+        seed, folder = r["hits"][0]
+        ep = load_npz(folder / "episodes.npz")
+        if k >= len(ep):
+            raise ValueError(f"{spec.name}: figure.episode {k}: the runs evaluated {len(ep)} episodes")
+        logs.append(ep[k])
+        labels.append(f"{c.method} (seed {seed})")
+    title = f"{spec.title} - {cond}, test episode {k}\n{note}"
+    if not logs:
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 2))
+        ax.text(0.5, 0.5, "no finished runs", ha="center", va="center")
+        ax.set_axis_off()
+        fig.suptitle(title, fontsize=9)
+        return fig
+    if kind == "trajectories":
+        domain, extent, obstacles = _episode_map(logs[0])
+        return plot_trajectories(logs, domain=domain, extent=extent, obstacles=obstacles, labels=labels, title=title)
+    return plot_mode_timeline(logs, labels=labels, title=title)
+
+
 def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
     """Draws the spec's figure as ``<out_base>.png`` and ``.pdf``; returns the paths."""
     import matplotlib
@@ -271,7 +331,9 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
             else "no finished runs") + f" · preset {spec.preset} · seeds {len(spec.seeds)}"
     if spec.preset == "smoke":
         note += " · SMOKE: values meaningless"
-    if kind == "bars":
+    if kind in ("trajectories", "modes"):
+        fig = _episode_figure(rep, kind, note)
+    elif kind == "bars":
         benches = list(spec.benchmarks)
         first = rows[0]["cell"].condition if rows else "nominal"  # bars of the first (or only) condition
         fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics) + 1, 3.4), squeeze=False)
@@ -328,8 +390,9 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
                 ax.set_xlabel(cond.label)
                 ax.set_title(k)
         axes[0][-1].legend(fontsize=7)
-    fig.suptitle(f"{spec.title}\n{note}", fontsize=9)
-    fig.tight_layout()
+    if kind not in ("trajectories", "modes"):
+        fig.suptitle(f"{spec.title}\n{note}", fontsize=9)
+        fig.tight_layout()
     paths = []
     out_base.parent.mkdir(parents=True, exist_ok=True)
     for ext in ("png", "pdf"):

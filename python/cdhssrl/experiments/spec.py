@@ -56,7 +56,7 @@ __all__ = ["CONDITION_KINDS", "FIGURE_TYPES", "METRICS", "Cell", "Condition", "E
 
 KINDS = ("table", "figure")
 CONDITION_KINDS = ("env", "agent", "task")
-FIGURE_TYPES = ("bars", "ablation", "lines")
+FIGURE_TYPES = ("bars", "ablation", "lines", "trajectories", "modes")
 #: Metrics a spec may list (keys of :func:`cdhssrl.metrics.compute_metrics`).
 METRICS = ("SR", "CR", "SVR", "SVR_step", "APL", "ANT", "EC", "SSI", "CTS", "CTS_strict", "BARN",
            "rollover_rate", "mean_return", "mean_cost")
@@ -66,7 +66,7 @@ RUN_KEYS = ("methods", "pending", "benchmarks", "tasks", "seeds", "preset", "tes
 TOP_KEYS = ("name", "kind", "title", "caption", "from", "metrics", "benchmark_metrics", "figure", *RUN_KEYS)
 PRESET_OVERRIDE_KEYS = ("seeds", "test_episodes", "dynamics", "device", "train")
 CONDITION_KEYS = ("name", "kind", "values", "label")
-FIGURE_KEYS = ("type", "metrics", "baseline", "title")
+FIGURE_KEYS = ("type", "metrics", "baseline", "title", "condition", "episode")
 #: TrainConfig keys a spec's ``train`` section may not set (the spec's own keys do).
 _TRAIN_RESERVED = ("method", "benchmark", "task", "seed", "preset", "dynamics", "device", "out_dir")
 
@@ -463,6 +463,10 @@ def _figure(where: str, v: Any, kind: str) -> dict[str, Any] | None:
     if t not in FIGURE_TYPES:
         raise _err(f"{where}: figure.type", f"unknown figure type {t!r}; expected one of {', '.join(FIGURE_TYPES)}")
     out = dict(v)
+    if "condition" in v and not isinstance(v["condition"], str):
+        raise _err(f"{where}: figure.condition", f"expected a cell label such as 'task=multi_transition', got {v['condition']!r}")
+    if "episode" in v and (not isinstance(v["episode"], int) or isinstance(v["episode"], bool) or v["episode"] < 0):
+        raise _err(f"{where}: figure.episode", f"expected a non-negative integer, got {v['episode']!r}")
     if "metrics" in v:
         out["metrics"] = list(_metrics(f"{where}: figure.metrics", v["metrics"]))
     return out
@@ -477,6 +481,11 @@ def _check_figure_fits(where: str, spec: ExperimentSpec) -> None:
         if base not in spec.methods:
             raise _err(f"{where}: figure.baseline", f"the ablation figure needs baseline: one of the methods "
                                                     f"({', '.join(spec.methods)}), got {base!r}")
+    if f["type"] in ("trajectories", "modes") and "condition" in f:
+        labels = {"nominal"} if not spec.conditions else {c.cell_label(v) for c in spec.conditions for v in c.values}
+        if f["condition"] not in labels:
+            raise _err(f"{where}: figure.condition", f"unknown condition {f['condition']!r}; the spec's: "
+                                                     f"{', '.join(sorted(labels))}")
     if f["type"] == "lines" and not spec.conditions:
         raise _err(f"{where}: figure.type", "a lines figure plots metrics over conditions; the spec has none")
 
