@@ -323,7 +323,13 @@ def test_a_locked_run_is_left_to_its_holder(tmp_path) -> None:
     with RunLock(folder):
         res = run_experiments([spec], out=tmp_path / "runs", code_version="vA", command=["test"])
     assert res.busy == [plan.run_id] and not res.done and not res.ok
-    assert not (folder / "eval").exists() and read_manifest(folder) is None
+    assert sorted(p.name for p in folder.iterdir()) == [".lock"]  # nothing written beside the holder's lock
+    # a worker started on it anyway (another executor's race) refuses too
+    from cdhssrl.experiments.worker import EXIT_BUSY, run_job
+
+    with RunLock(folder):
+        assert run_job({"run_dir": str(folder), "plan": plan.to_dict(), "command": ["test"]}) == EXIT_BUSY
+    assert sorted(p.name for p in folder.iterdir()) == [".lock"]
 
 
 def test_a_failing_run_is_recorded_and_retried_once(tmp_path, capsys) -> None:

@@ -29,7 +29,7 @@ from typing import Any, TextIO
 
 from .._io import atomic_write_json
 from .spec import ExperimentSpec, RunPlan, expand, load_spec, merge_plans
-from .store import eval_complete, read_manifest, run_dir, utc_now
+from .store import eval_complete, is_locked, read_manifest, run_dir, utc_now
 from .worker import EXIT_BUSY, load_or_new_manifest, write_manifest
 
 __all__ = ["SweepResult", "plan_runs", "run_experiments"]
@@ -208,6 +208,12 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
 
     def start(plan: RunPlan) -> None:
         folder = run_dir(root, plan)
+        if folder.is_dir() and is_locked(folder):
+            # another executor's worker holds it: write nothing there (its worker would
+            # find the lock too; this check keeps even job.json and log.txt untouched)
+            res.busy.append(plan.run_id)
+            progress(f"busy {folder.name}: another worker holds its lock; left to it")
+            return
         folder.mkdir(parents=True, exist_ok=True)
         job = {"run_dir": str(folder), "plan": plan.to_dict(), "command": cmd, "threads": threads}
         atomic_write_json(folder / "job.json", job)
