@@ -4,8 +4,10 @@ title: "Table 1: comparison on the four benchmarks"
 caption: "Test split of each benchmark; SSI and CTS on crossdomain only (the other benchmarks have no medium transition)."
 # The baselines of issue #11 join as they are registered: add their registry names to
 # methods (and to pending until they exist); a pending method is a missing cell.
-methods: [cdhssrl, reference]
-pending: []
+methods: [cdhssrl, reference, ippo, ddqn, hea_ppo, imtcmo, apf_dqn, i_ddpg, morl, rlca, apf_d3qnper, clppo_gic,
+          barriernet, ph_drl, mp_dql]
+# the 13 baselines of issue #11 (names from the issue), not registered yet
+pending: [ippo, ddqn, hea_ppo, imtcmo, apf_dqn, i_ddpg, morl, rlca, apf_d3qnper, clppo_gic, barriernet, ph_drl, mp_dql]
 benchmarks: [crossdomain, water, dynamic_water, land]
 tasks: [mixed]
 seeds: [0, 1, 2, 3, 4]
