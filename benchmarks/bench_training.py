@@ -38,11 +38,12 @@ def _ours(method: str, steps: int, learning_starts: int, dynamics: str, seed: in
     cfg = load_config(None, method=method, preset="quick", benchmark="crossdomain", dynamics=dynamics, seed=seed,
                       device=device, agent={"learning_starts": learning_starts}, out_dir="/tmp/bench_training")
     agent = get_agent(method)(cfg, make_env_factory(cfg), torch.device(device))
-    agent.venv  # build the environments outside the timed part (as SB3's are built before learn)
+    agent.train_step()  # build and reset the environments outside the timed part
+    s0 = agent.env_steps
     t = time.perf_counter()
-    agent.learn(steps)
+    agent.learn(s0 + steps)
     wall = time.perf_counter() - t
-    out = {"steps": agent.env_steps, "wall_s": wall, "updates": int(agent.sac.n_updates),
+    out = {"steps": agent.env_steps - s0, "wall_s": wall, "updates": int(agent.sac.n_updates),
            "num_envs": int(agent.hp.num_envs)}
     agent.close()
     return out
