@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "cdhssrl/costmap.hpp"  // climbable_slope
+
 namespace cdhssrl {
 
 namespace {
@@ -109,24 +111,29 @@ SafetyConstraints::SafetyConstraints(std::shared_ptr<const TerrainModel> model, 
       const double depth = t.depth_at(iy, ix);
       if (depth >= df) continue;  // afloat: no ground hazard
       const std::uint8_t m = mats(iy, ix);
-      const double mu = model_->friction(m), fr = model_->rolling(m);
+      // The cell's ground as the dynamics see it (dynamics_common.hpp, track_traction):
+      // mu scaled by each mode's traction on this material, wet soil where the material
+      // is saturated or under water (depth > 0 at the cell).
+      Material mat;
+      mat.friction = model_->friction(m);
+      mat.rolling_resistance = model_->rolling(m);
+      mat.fin_gain = model_->fin_gain(m);
+      mat.saturated = model_->saturated(m);
+      const bool wet = wet_soil(mat.fin_gain, mat.saturated, depth);
       const double theta = slope(iy, ix);
       std::uint8_t code = 0;
-      if (theta >= std::atan(std::max(0.0, mu - fr))) code |= 1;  // the cost map's lethal slope
+      // No mode climbs it: the cost map's lethal slope (climbable_slope, the best mode's).
+      if (theta >= climbable_slope(mat, depth, robot_.modes)) code |= 1;
       if (depth > 0.0) {
         for (int k = 0; k < 3; ++k) {
-          const double margin = mu * robot_.modes[static_cast<size_t>(k)].traction_efficiency - fr;
+          const double margin =
+              mat.friction * robot_.modes[static_cast<size_t>(k)].traction(mat.fin_gain, wet) - mat.rolling_resistance;
           if (margin <= 0.0 || theta >= std::atan(margin)) code |= static_cast<std::uint8_t>(2 << k);
         }
       }
       hazard_(iy, ix) = code;
     }
   }
-  best_traction_mode_ = 0;
-  for (int k = 1; k < 3; ++k)
-    if (robot_.modes[static_cast<size_t>(k)].traction_efficiency >
-        robot_.modes[static_cast<size_t>(best_traction_mode_)].traction_efficiency)
-      best_traction_mode_ = k;
   // Steady swimming speed at full command per mode: 2 T(V, u) = X_u u + X_uu u^2.
   for (int k = 0; k < 3; ++k) {
     const ModeConfig& mc = robot_.modes[static_cast<size_t>(k)];
@@ -155,11 +162,12 @@ SafetyConstraints::SafetyConstraints(std::shared_ptr<const TerrainModel> model, 
   }
 }
 
-int SafetyConstraints::mode_for_hazards(const ModeState& m) const {
-  const int a = static_cast<int>(m.mode), b = static_cast<int>(m.target);
-  return robot_.modes[static_cast<size_t>(b)].traction_efficiency > robot_.modes[static_cast<size_t>(a)].traction_efficiency
-             ? b
-             : a;
+std::uint8_t SafetyConstraints::grounding_mask(const ModeState& m) const {
+  // A cell grounds the robot over the prediction if it grounds both the mode it is in
+  // and the mode it is reconfiguring to (the better of the two, per cell: the target's
+  // traction arrives within reconfig_time, about the prediction horizon).
+  return static_cast<std::uint8_t>(2 << static_cast<int>(m.mode)) |
+         static_cast<std::uint8_t>(2 << static_cast<int>(m.target));
 }
 
 std::array<double, 2> SafetyConstraints::command_scale(const SimState& st) const {
@@ -285,11 +293,13 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   const double circ = std::hypot(hl, hw);
   const double reach = P.sense_range + circ + h * 1.41422;
   const int S = P.sectors;
-  // Grounding rows keep the robot out of shallows it cannot climb in ANY mode (the best-
-  // traction one); shallows only the current mode cannot climb are left to the mode
-  // switch and the risk model (predict() uses the current mode), or a robot swimming to
-  // a beach it can climb only in land mode could never reach the shore to switch.
-  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << best_traction_mode_);
+  // Grounding rows keep the robot out of shallows it cannot climb in ANY mode (every
+  // mode's bit set: theta >= climbable_slope, which the shore bit also marks, so in
+  // practice these cells get shore rows); shallows only the current mode cannot climb
+  // are left to the mode switch and the risk model (predict() uses the current mode),
+  // or a robot swimming to a beach it can climb only in transition mode could never
+  // reach the shore to switch.
+  constexpr std::uint8_t ground_all = 2 | 4 | 8;
   // best[kind][sector]
   std::array<std::vector<Hit>, 3> best;
   for (auto& v : best) v.assign(static_cast<size_t>(S), Hit{kInf, 0, 0, 0, 0});
@@ -310,7 +320,7 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       } else {
         const std::uint8_t hz = hazard_(iy, ix);
         if (hz & 1) k = 1;
-        else if (hz & ground_bit) k = 2;
+        else if ((hz & ground_all) == ground_all) k = 2;
         else continue;
       }
       const double cx = g.cx(ix), dx = cx - b.x;
@@ -461,7 +471,7 @@ ContactPrediction SafetyConstraints::predict(const SimState& st, const VesselSta
   const double res = g.resolution;
   const bool afloat = model_->depth(b.x, b.y) >= robot_.float_depth();
   const double dvx = afloat ? st.current_x : 0.0, dvy = afloat ? st.current_y : 0.0;
-  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << mode_for_hazards(st.mode));
+  const std::uint8_t ground_mask = grounding_mask(st.mode);
   ContactPrediction out;
   out.t_collision = kInf;
   out.t_grounding = kInf;
@@ -476,7 +486,7 @@ ContactPrediction SafetyConstraints::predict(const SimState& st, const VesselSta
   auto hazard_under = [&](double px, double py) {
     const Cell cc = model_->clamp_cell(px, py);
     const std::uint8_t hz = hazard_(cc.iy, cc.ix);
-    return (hz & 1) || (hz & ground_bit);
+    return (hz & 1) || (hz & ground_mask) == ground_mask;
   };
   for (int k = 1; k <= n; ++k) {
     const double tk = k * dt;

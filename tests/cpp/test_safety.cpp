@@ -159,15 +159,101 @@ TEST(SafetyConstraints, SteepShoreAndMudShallowsAreHazards) {
   // Column 20 is shallows (depth 0.05 < draft); its slope (to the 0.45 m step) is lethal.
   EXPECT_TRUE(sc.hazard(10, 21) & 1);
   EXPECT_FALSE(sc.hazard(10, 5) & 1);  // deep water: no ground hazard
-  // Mud: flat shallows are a grounding hazard in water mode (mu eta_w - f_r = 0.25 * 0.5 -
-  // 0.18 < 0) but not in land mode (0.25 - 0.18 > 0 on a flat bed).
+  // Mud under water is wet soil: flat shallows are a grounding hazard in water mode
+  // (belts slack, no fin gain: 0.25 x 0.5 - 0.18 < 0) and in land mode (wet soil x 0.5:
+  // 0.25 x 0.5 - 0.18 < 0) but not in transition mode (fins on tensioned belts: 0.25 x
+  // 0.85 x 1.48 - 0.18 = 0.13 > 0), so no shore cell either.
   GridD zm = GridD::Constant(kN, kN, -0.05);
   auto tm = terrain(zm, MaterialId::Mud);
   EnvCore envm = make_env(tm);
   SafetyConstraints scm(envm.sim().terrain_model(), RobotParams());
   EXPECT_TRUE(scm.hazard(10, 10) & (2 << 0));
-  EXPECT_FALSE(scm.hazard(10, 10) & (2 << 2));
+  EXPECT_FALSE(scm.hazard(10, 10) & (2 << 1));
+  EXPECT_TRUE(scm.hazard(10, 10) & (2 << 2));
   EXPECT_FALSE(scm.hazard(10, 10) & 1);
+}
+
+namespace {
+// A plane rising along +x at `deg` degrees, under water (level 0) up to x = 10 m:
+// column 20 (x in [10, 10.5)) at -0.09 m is shallows (0 < depth < draft 0.095 m), the
+// columns before it afloat or deeper.
+GridD ramp(double deg) {
+  const double g = std::tan(deg * 3.14159265358979323846 / 180.0);
+  GridD z(kN, kN);
+  for (int ix = 0; ix < kN; ++ix) z.col(ix).setConstant(-0.09 + g * kRes * (ix - 20));
+  return z;
+}
+constexpr std::uint8_t kWaterBit = 2 << 0, kTransitionBit = 2 << 1, kLandBit = 2 << 2;
+}  // namespace
+
+TEST(SafetyConstraints, SubmergedMudBankClimbableInTransitionModeOnly) {
+  // Limits on wet mud (hand-computed from the material table, mu 0.25, f_r 0.18, fin gain
+  // 1.48, and the preset modes): transition atan(0.25 x 0.85 x 1.48 - 0.18) = 7.66 deg;
+  // water and land: 0.25 x 0.5 - 0.18 < 0, nothing.
+  auto t = terrain(ramp(6.0), MaterialId::Mud);
+  EnvCore env = make_env(t);
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  const std::uint8_t hz = sc.hazard(10, 20);
+  EXPECT_FALSE(hz & 1) << "a 6 deg submerged mud bank is climbable (transition mode): no shore cell";
+  EXPECT_FALSE(hz & kTransitionBit) << "not a grounding hazard for transition mode";
+  EXPECT_TRUE(hz & kWaterBit);
+  EXPECT_TRUE(hz & kLandBit);
+  // Past the transition limit no mode climbs it: a shore cell.
+  auto t9 = terrain(ramp(9.0), MaterialId::Mud);
+  EnvCore env9 = make_env(t9);
+  SafetyConstraints sc9(env9.sim().terrain_model(), RobotParams());
+  EXPECT_TRUE(sc9.hazard(10, 20) & 1);
+
+  // The rows of a robot afloat, its bow 0.25 m before the bank, heading up it: no terrain row
+  // (grounding rows use the cells no mode climbs).
+  auto obs = obs_buf();
+  env.reset(9.5, 10.0, 0.0, 1, 18.0, 10.0, 1, obs.data());
+  ConstraintSet cs;
+  sc.build(env, cs);
+  EXPECT_EQ(count_kind(cs, ConstraintKind::Shore), 0);
+  EXPECT_EQ(count_kind(cs, ConstraintKind::Grounding), 0);
+  // predict() uses the mode: driving up the bank grounds in water and land mode, not in
+  // transition mode (or while reconfiguring from water to transition).
+  SimState st = env.sim().state();
+  auto grounding_in = [&](Mode mode, Mode target) {
+    st.mode.mode = mode;
+    st.mode.target = target;
+    return std::isfinite(sc.predict(st, nullptr, 0, 1.0, 0.0).t_grounding);
+  };
+  EXPECT_FALSE(grounding_in(Mode::Transition, Mode::Transition));
+  EXPECT_FALSE(grounding_in(Mode::Water, Mode::Transition));
+  EXPECT_TRUE(grounding_in(Mode::Water, Mode::Water));
+  EXPECT_TRUE(grounding_in(Mode::Land, Mode::Land));
+}
+
+TEST(SafetyConstraints, WetSandShallowsTooSteepForLandMode) {
+  // Wet sand (mu 0.65, f_r 0.08, fin gain 1.17, saturated) under water: land mode's
+  // traction is halved, atan(0.65 x 0.5 - 0.08) = 13.8 deg; transition mode climbs
+  // atan(0.65 x 0.85 x 1.17 - 0.08) = 29.5 deg. A 15 deg slope in the shallows:
+  auto t = terrain(ramp(15.0), MaterialId::WetSand);
+  EnvCore env = make_env(t);
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  const std::uint8_t hz = sc.hazard(10, 20);
+  EXPECT_TRUE(hz & kLandBit) << "15 deg of wet sand in the shallows is a grounding hazard for land mode";
+  EXPECT_FALSE(hz & kTransitionBit);
+  EXPECT_TRUE(hz & kWaterBit);  // belts slack: 0.65 x 0.5 too
+  EXPECT_FALSE(hz & 1);
+  // The dry saturated sand above the water line is wet too: 15 deg is below transition's
+  // 29.5 deg, no shore cell; 31 deg is beyond every mode.
+  EXPECT_FALSE(sc.hazard(10, 25) & 1);
+  auto t31 = terrain(ramp(31.0), MaterialId::WetSand);
+  EnvCore env31 = make_env(t31);
+  SafetyConstraints sc31(env31.sim().terrain_model(), RobotParams());
+  EXPECT_TRUE(sc31.hazard(10, 25) & 1);
+  // A land-mode robot afloat before the slope predicts grounding driving onto it (the
+  // old rule, mu - f_r with land traction 1, allowed 29.7 deg); transition mode does not.
+  auto obs = obs_buf();
+  env.reset(9.5, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  SimState st = env.sim().state();
+  st.mode.mode = st.mode.target = Mode::Land;
+  EXPECT_TRUE(std::isfinite(sc.predict(st, nullptr, 0, 1.0, 0.0).t_grounding));
+  st.mode.mode = st.mode.target = Mode::Transition;
+  EXPECT_FALSE(std::isfinite(sc.predict(st, nullptr, 0, 1.0, 0.0).t_grounding));
 }
 
 TEST(SafetyConstraints, ShoreRowsAppearBeforeTheShore) {

@@ -144,12 +144,16 @@ struct ContactPrediction {
 
 /// @brief Builds the rows for environments on one terrain.
 ///
-/// The hazard grids are derived once from the terrain at construction: "shore" cells
-/// bear the robot on the ground (depth < float depth) with a slope at or above the
-/// material's climbable slope atan(mu - f_r) (the cost map's lethal slope); "grounding"
-/// cells are shallows (0 < depth < float depth) the robot cannot climb in a given mode,
-/// slope >= atan(mu eta_traction - f_r) (or mu eta_traction <= f_r). Grounding rows use
-/// the best-traction mode's cells (no mode climbs them); predict() the current mode's. Obstacles come from
+/// The hazard grids are derived once from the terrain at construction, with each mode's
+/// traction on each cell's ground exactly as the dynamics apply it (ModeConfig::traction:
+/// the material's fin gain, wet soil where the material is saturated or the cell under
+/// water): "shore" cells bear the robot on the ground (depth < float depth) with a slope
+/// no mode climbs, theta >= climbable_slope(material, depth, modes) (the cost map's lethal
+/// slope); "grounding" cells of a mode are shallows (0 < depth < float depth) with
+/// theta >= atan(mu traction_k - f_r) (or mu traction_k <= f_r). Grounding rows use the
+/// cells no mode climbs (every mode's bit: those are shore cells too); predict() the
+/// cells that ground both the current mode and the target of a reconfiguration.
+/// Obstacles come from
 /// the terrain's obstacle mask, vessels from the simulator. Thread safety: build() and
 /// predict() are const and may run concurrently.
 class SafetyConstraints {
@@ -183,7 +187,7 @@ class SafetyConstraints {
   struct Hit { double d; double cx, cy, qx, qy; };  // body-frame nearest points
   void hull_cell_distance(double px, double py, double c, double s, double qx0, double qy0, double h,
                           Hit& out) const;
-  int mode_for_hazards(const ModeState& m) const;
+  std::uint8_t grounding_mask(const ModeState& m) const;
 
   std::shared_ptr<const TerrainModel> model_;
   RobotParams robot_;
@@ -191,7 +195,6 @@ class SafetyConstraints {
   GridU8 hazard_;
   std::array<double, 3> swim_speed_{};
   std::array<double, 3> swim_turn_{};
-  int best_traction_mode_ = 2;
 };
 
 }  // namespace cdhssrl
