@@ -127,6 +127,7 @@ void register_safety(py::module_& m) {
   CDHSSRL_FIELD(response_water, "fraction of a commanded velocity change credited afloat");
   CDHSSRL_FIELD(priority_collision, "row scale of obstacle, vessel and boundary rows (slack weight squared)");
   CDHSSRL_FIELD(priority_terrain, "row scale of shore and grounding rows");
+  CDHSSRL_FIELD(swept_stop, "static hazards get rows on the swept stopping region (the hull's poses while it brakes)");
   CDHSSRL_FIELD(max_vessels, "nearest vessels that get a row");
   CDHSSRL_FIELD(vessel_range, "vessels farther than this get no row (m)");
   CDHSSRL_FIELD(slope_start, "stability limits start above this slope (rad)");

@@ -285,13 +285,135 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     out.add(a0, a1, bb, kind, hit.d, priority(kind));
   };
 
-  // ---- static hazards in the window: obstacles, shore, grounding (one row per sector)
+  // ---- the swept stopping region: the hull's poses while it follows the backup command
+  // a_b until it stops (P.swept_stop; else only the pose now). Backup: on the ground the
+  // stop command (the tracks follow the rate-limited reference: surge decelerates at >=
+  // brake_ground, yaw at >= brake_ground / circ); afloat full reverse paddling within
+  // the box and the stability limit (surge: the belt reference lag t_ref, then
+  // brake_water), the sway and yaw relative to the water decaying with tau_sway and
+  // tau_yaw, the water current carrying the hull. The static rows are then
+  //   k A_c (a - a_b) <= gamma (d_sweep - margin),
+  // d_sweep the smallest hull-to-hazard distance over the poses, A_c the command's
+  // effect on the approach speed of the hull point nearest the hazard (at the pose
+  // where the smallest distance is), taken rigidly with the hull now: a_b satisfies
+  // every static row while the swept region is clear, so these rows never contradict
+  // each other, and following a_b keeps the region clear (its poses are the tail of
+  // the present ones).
   const Terrain& t = model_->terrain();
   const GridGeometry& g = t.geometry();
   const double res = g.resolution, h = 0.5 * res;
   const double hl = 0.5 * robot_.hull_length, hw = 0.5 * robot_.hull_width;
   const double circ = std::hypot(hl, hw);
-  const double reach = P.sense_range + circ + h * 1.41422;
+  const Cell c_here = model_->clamp_cell(b.x, b.y);
+  const double theta_here = afloat ? 0.0 : t.slope_at(c_here.iy, c_here.ix);
+  double vlim_stab = 1.0 - (1.0 - P.slope_speed_min) *
+                               clampd((theta_here - P.slope_start) / (P.slope_full - P.slope_start), 0.0, 1.0);
+  if (domain == static_cast<int>(Domain::Transition)) vlim_stab = std::min(vlim_stab, P.transition_speed);
+  struct Pose { double x, y, c, s; };
+  constexpr int kMaxPoses = 25;
+  std::array<Pose, kMaxPoses> poses;
+  int n_poses = 1;
+  poses[0] = Pose{b.x, b.y, c, s};
+  double a_b0 = 0.0;
+  double sweep_ext = 0.0;  // farthest pose centre from the centre now (m)
+  if (P.swept_stop) {
+    const double cur_x = afloat ? st.current_x : 0.0, cur_y = afloat ? st.current_y : 0.0;
+    // Velocities relative to the water afloat (the current carries the hull on top).
+    const double u0 = b.u - (c * cur_x + s * cur_y), v0 = afloat ? b.v - (-s * cur_x + c * cur_y) : 0.0;
+    const double r0 = b.r;
+    const double au = std::fabs(u0), ar = std::fabs(r0), av = std::fabs(v0);
+    const double alpha_r = P.brake_ground / circ;
+    double T = 0.0;
+    if (afloat) {
+      if (au > 1e-3) {
+        a_b0 = u0 > 0.0 ? -std::min({1.0, -P.lo[0], vlim_stab}) : std::min({1.0, P.hi[0], vlim_stab});
+        // (Full reverse decelerates the swimming hull by ~0.5 m/s^2, thrust plus drag:
+        // brake_water 0.3 is below it.)
+        T = std::max(T, t_ref + au / P.brake_water);
+      }
+      if (av > 1e-3) T = std::max(T, 3.0 * tau_sway);
+      if (ar > 1e-3) T = std::max(T, 3.0 * tau_yaw);
+      if (std::hypot(cur_x, cur_y) > 1e-3) T = std::max(T, 1e-3);
+    } else {
+      T = std::max(au / P.brake_ground, ar / alpha_r);
+    }
+    T = std::min(T, 8.0);
+    if (T > 1e-6) {
+      const int n = std::min(kMaxPoses - 1, std::max(1, static_cast<int>(std::ceil(T / 0.1))));
+      const double ds = T / n;
+      constexpr int kSub = 4;
+      const double dt = ds / kSub;
+      double x = b.x, y = b.y, yaw = b.yaw, tt = 0.0;
+      auto surge = [&](double tm) {  // water- or ground-relative surge speed at time tm
+        if (afloat) {
+          if (tm <= t_ref) return u0;
+          const double left = au - P.brake_water * (tm - t_ref);
+          return left > 0.0 ? std::copysign(left, u0) : 0.0;
+        }
+        const double left = au - P.brake_ground * tm;
+        return left > 0.0 ? std::copysign(left, u0) : 0.0;
+      };
+      auto yawrate = [&](double tm) {
+        if (afloat) return r0 * std::exp(-tm / tau_yaw);
+        const double left = ar - alpha_r * tm;
+        return left > 0.0 ? std::copysign(left, r0) : 0.0;
+      };
+      for (int j = 1; j <= n; ++j) {
+        for (int q = 0; q < kSub; ++q) {
+          const double tm = tt + 0.5 * dt;
+          const double uu = surge(tm), vv = afloat ? v0 * std::exp(-tm / tau_sway) : 0.0, rr = yawrate(tm);
+          const double ym = yaw + 0.5 * dt * rr;
+          const double cm = std::cos(ym), sm = std::sin(ym);
+          x += dt * (cm * uu - sm * vv + cur_x);
+          y += dt * (sm * uu + cm * vv + cur_y);
+          yaw += dt * rr;
+          tt += dt;
+        }
+        poses[static_cast<size_t>(j)] = Pose{x, y, std::cos(yaw), std::sin(yaw)};
+        sweep_ext = std::max(sweep_ext, std::hypot(x - b.x, y - b.y));
+      }
+      n_poses = n + 1;
+    }
+  }
+  const double a_b1 = 0.0;
+  // A hit at pose j (its body frame) moved into the body frame now.
+  auto to_now = [&](const Hit& hj, int j) {
+    if (j == 0) return hj;
+    const Pose& pj = poses[static_cast<size_t>(j)];
+    auto tr = [&](double px, double py, double& ox, double& oy) {
+      const double wx = pj.x + pj.c * px - pj.s * py - b.x, wy = pj.y + pj.s * px + pj.c * py - b.y;
+      ox = c * wx + s * wy;
+      oy = -s * wx + c * wy;
+    };
+    Hit o = hj;
+    tr(hj.cx, hj.cy, o.cx, o.cy);
+    tr(hj.qx, hj.qy, o.qx, o.qy);
+    return o;
+  };
+  // The static row of a hit (already in the body frame now) with its swept distance.
+  auto add_static = [&](const Hit& hit, ConstraintKind kind) {
+    if (!P.swept_stop) {
+      add_barrier(hit, 0.0, 0.0, kind);
+      return;
+    }
+    double nx, ny;
+    const double ex = hit.qx - hit.cx, ey = hit.qy - hit.cy;
+    const double en = std::hypot(ex, ey);
+    if (en > 1e-9) {
+      nx = ex / en;
+      ny = ey / en;
+    } else {
+      const double r = std::hypot(hit.qx, hit.qy);
+      nx = r > 1e-9 ? hit.qx / r : 1.0;
+      ny = r > 1e-9 ? hit.qy / r : 0.0;
+    }
+    const double a0 = kr * nx * vs_;
+    const double a1 = kr * (ny * hit.cx - nx * hit.cy) * ws_;
+    out.add(a0, a1, P.gamma * (hit.d - P.margin) + a0 * a_b0 + a1 * a_b1, kind, hit.d, priority(kind));
+  };
+
+  // ---- static hazards in the window: obstacles, shore, grounding (one row per sector)
+  const double reach = P.sense_range + circ + h * 1.41422 + sweep_ext;
   const int S = P.sectors;
   // Grounding rows keep the robot out of shallows it cannot climb in ANY mode (every
   // mode's bit set: theta >= climbable_slope, which the shore bit also marks, so in
@@ -300,9 +422,10 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   // or a robot swimming to a beach it can climb only in transition mode could never
   // reach the shore to switch.
   constexpr std::uint8_t ground_all = 2 | 4 | 8;
-  // best[kind][sector]
-  std::array<std::vector<Hit>, 3> best;
-  for (auto& v : best) v.assign(static_cast<size_t>(S), Hit{kInf, 0, 0, 0, 0});
+  // best[kind][sector], with the pose index of the smallest distance
+  std::array<std::array<Hit, 64>, 3> best;
+  std::array<std::array<int, 64>, 3> best_pose{};
+  for (auto& v : best) v.fill(Hit{kInf, 0, 0, 0, 0});
   const bool obstacles_near = model_->has_obstacles() && model_->obstacle_distance(b.x, b.y) <= reach + res;
   const GridU8& obs = t.obstacles();
   const int ix0 = std::max(0, static_cast<int>(std::floor((b.x - reach - g.x0) / res)));
@@ -310,6 +433,7 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   const int iy0 = std::max(0, static_cast<int>(std::floor((b.y - reach - g.y0) / res)));
   const int iy1 = std::min(g.ny - 1, static_cast<int>(std::floor((b.y + reach - g.y0) / res)));
   const double reach2 = reach * reach;
+  const double cell_r = circ + h * 1.41422;
   Hit hit{};
   for (int iy = iy0; iy <= iy1; ++iy) {
     const double cy = g.cy(iy), dy = cy - b.y;
@@ -330,18 +454,26 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       int sec = static_cast<int>(diamond_angle(bx, by) * 0.25 * S);
       if (sec >= S) sec = S - 1;
       Hit& bst = best[static_cast<size_t>(k)][static_cast<size_t>(sec)];
-      // Cheap lower bound on the hull-to-cell distance before the exact one.
-      const double lb = std::sqrt(dx * dx + dy * dy) - circ - h * 1.41422;
-      if (lb >= bst.d) continue;
-      hull_cell_distance(b.x, b.y, c, s, cx, cy, h, hit);
-      if (hit.d < bst.d && hit.d <= P.sense_range) bst = hit;
+      int& bpose = best_pose[static_cast<size_t>(k)][static_cast<size_t>(sec)];
+      for (int j = 0; j < n_poses; ++j) {
+        const Pose& pj = poses[static_cast<size_t>(j)];
+        // Cheap lower bound on the hull-to-cell distance before the exact one.
+        const double lb = std::hypot(cx - pj.x, cy - pj.y) - cell_r;
+        if (lb >= bst.d) continue;
+        hull_cell_distance(pj.x, pj.y, pj.c, pj.s, cx, cy, h, hit);
+        if (hit.d < bst.d && (j > 0 || hit.d <= P.sense_range)) {
+          bst = hit;
+          bpose = j;
+        }
+      }
     }
   }
   const ConstraintKind kinds[3] = {ConstraintKind::Obstacle, ConstraintKind::Shore, ConstraintKind::Grounding};
   for (int k = 0; k < 3; ++k)
     for (int sec = 0; sec < S; ++sec) {
       const Hit& bst = best[static_cast<size_t>(k)][static_cast<size_t>(sec)];
-      if (std::isfinite(bst.d)) add_barrier(bst, 0.0, 0.0, kinds[k]);
+      if (std::isfinite(bst.d) && bst.d <= P.sense_range)
+        add_static(to_now(bst, best_pose[static_cast<size_t>(k)][static_cast<size_t>(sec)]), kinds[k]);
     }
 
   // ---- vessels: the nearest max_vessels within vessel_range
@@ -379,23 +511,35 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   }
 
   // ---- map boundary: the centre must stay within the cell-centre extent (the
-  // simulator's out-of-bounds test), kept by the two nearest edges in range.
+  // simulator's out-of-bounds test), kept by the two nearest edges in range (over the
+  // swept poses).
   {
     const double ex0 = g.cx(0), ex1 = g.cx(g.nx - 1), ey0 = g.cy(0), ey1 = g.cy(g.ny - 1);
-    struct Edge { double d, nwx, nwy; };
-    Edge edges[4] = {{b.x - ex0, -1.0, 0.0}, {ex1 - b.x, 1.0, 0.0}, {b.y - ey0, 0.0, -1.0}, {ey1 - b.y, 0.0, 1.0}};
+    struct Edge { double d, nwx, nwy; int j; };
+    Edge edges[4] = {{kInf, -1.0, 0.0, 0}, {kInf, 1.0, 0.0, 0}, {kInf, 0.0, -1.0, 0}, {kInf, 0.0, 1.0, 0}};
+    for (int j = 0; j < n_poses; ++j) {
+      const Pose& pj = poses[static_cast<size_t>(j)];
+      const double de[4] = {pj.x - ex0, ex1 - pj.x, pj.y - ey0, ey1 - pj.y};
+      for (int e = 0; e < 4; ++e)
+        if (de[e] < edges[e].d) {
+          edges[e].d = de[e];
+          edges[e].j = j;
+        }
+    }
     std::sort(edges, edges + 4, [](const Edge& a, const Edge& bb) { return a.d < bb.d; });
     for (int i = 0; i < 2; ++i) {
       if (edges[i].d > P.sense_range) continue;
       Hit he{};
       he.d = std::max(edges[i].d, 0.0);
-      he.cx = 0.0;
-      he.cy = 0.0;
+      const Pose& pj = poses[static_cast<size_t>(edges[i].j)];
+      const double wx = pj.x - b.x, wy = pj.y - b.y;
+      he.cx = c * wx + s * wy;
+      he.cy = -s * wx + c * wy;
       // A point beyond the edge along its outward normal, in the body frame.
       const double nbx = c * edges[i].nwx + s * edges[i].nwy, nby = -s * edges[i].nwx + c * edges[i].nwy;
-      he.qx = nbx * std::max(he.d, 1e-3);
-      he.qy = nby * std::max(he.d, 1e-3);
-      add_barrier(he, 0.0, 0.0, ConstraintKind::Boundary);
+      he.qx = he.cx + nbx * std::max(he.d, 1e-3);
+      he.qy = he.cy + nby * std::max(he.d, 1e-3);
+      add_static(he, ConstraintKind::Boundary);
     }
   }
 

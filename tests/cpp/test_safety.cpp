@@ -106,32 +106,99 @@ TEST(SafetyConstraints, BrakingDistanceTightensTheRowWhenApproaching) {
   EnvCore env = make_env(t);
   auto obs = obs_buf();
   env.reset(8.0, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  SafetyParams old_rows;
+  old_rows.swept_stop = false;
   SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
-  ConstraintSet rest;
-  sc.build(env, rest);
+  SafetyConstraints sc_old(env.sim().terrain_model(), RobotParams(), old_rows);
   // Drive towards the wall for a second, then compare the rows.
   for (int k = 0; k < 20; ++k) env.step(1.0, 0.0, -1, obs.data());
   const SimState st = env.sim().state();
   ASSERT_GT(st.body.u, 0.5);
-  ConstraintSet moving;
-  sc.build(env, moving);
-  // The forward-speed limit from the obstacle row at the new distance, with and without
-  // the braking distance u^2 / (2 brake_ground).
-  double d = std::numeric_limits<double>::infinity();
-  double b_ahead = 0.0, a_ahead = 0.0;
-  for (int i = 0; i < moving.size(); ++i)
-    if (moving.kind[i] == 0 && moving.distance[i] < d) {
-      d = moving.distance[i];
-      b_ahead = moving.b[i];
-      a_ahead = moving.A[2 * i];
-    }
-  ASSERT_TRUE(std::isfinite(d));
+  ASSERT_LT(std::fabs(st.body.r), 1e-3);
+  auto ahead = [&](const SafetyConstraints& b, double& d, double& bb, double& a0) {
+    ConstraintSet cs;
+    b.build(env, cs);
+    d = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < cs.size(); ++i)
+      if (cs.kind[i] == 0 && cs.distance[i] < d) {
+        d = cs.distance[i];
+        bb = cs.b[i];
+        a0 = cs.A[2 * i];
+      }
+  };
+  const SafetyParams p;
   const double u = st.body.u;
-  const double expected_b = SafetyParams().gamma * (d - SafetyParams().margin - u * u / (2.0 * SafetyParams().brake_ground));
-  // Rows are normalised (|A_i| = 1); the forward-speed limit at a_w = 0, b / A_i0, is
-  // not: gamma h / (n_x v_s) with n = +x (the wall is ahead) and v_s = 1.5 m/s.
-  ASSERT_GT(a_ahead, 0.5);
-  EXPECT_NEAR(b_ahead / a_ahead, expected_b / 1.5, 0.02);
+  // The bow (L/2 = 0.25 m ahead of the centre) to the wall face at x = 12 m now.
+  const double gap = 12.0 - (st.body.x + 0.25);
+  // Swept rows: the smallest distance over the braking poses is the gap minus the surge
+  // stopping distance u^2 / (2 brake_ground), and the row's forward-speed limit at a_w =
+  // 0 is gamma (d_sweep - margin) / (n_x v_s), n = +x, v_s = 1.5 m/s (rows are
+  // normalised, the ratio b / A_0 is not), relative to the stop command a_b = 0.
+  double d, bb = 0.0, a0 = 0.0;
+  ahead(sc, d, bb, a0);
+  ASSERT_TRUE(std::isfinite(d));
+  EXPECT_NEAR(d, gap - u * u / (2.0 * p.brake_ground), 1e-3);
+  ASSERT_GT(a0, 0.5);
+  EXPECT_NEAR(bb / a0, p.gamma * (d - p.margin) / 1.5, 1e-9);
+  // The rows before issue #10: the distance now, less the same stopping distance in h.
+  double d_old, bb_old = 0.0, a0_old = 0.0;
+  ahead(sc_old, d_old, bb_old, a0_old);
+  EXPECT_NEAR(d_old, gap, 1e-3);
+  ASSERT_GT(a0_old, 0.5);
+  EXPECT_NEAR(bb_old / a0_old, p.gamma * (d_old - p.margin - u * u / (2.0 * p.brake_ground)) / 1.5, 0.02);
+}
+
+TEST(SafetyConstraints, SweptRowsAfloatAllAdmitTheBackupCommand) {
+  // Deep water (2 m) with a pocket of obstacle cells: walls at x in [12, 12.5) and along
+  // y in [12, 12.5) and [7.5, 8). Afloat states moving in the pocket with surge, sway and
+  // yaw (seeded draws): whenever the swept stopping region is clear (every static row's
+  // distance >= margin, h >= 0), the backup command (full reverse against the surge, no turn) meets
+  // every row, so the rows never contradict each other; the old rows (the hull now,
+  // 1-D stopping distance) do contradict in some of these states.
+  GridU8 o = GridU8::Zero(kN, kN);
+  o.col(24).setOnes();
+  o.row(24).setOnes();
+  o.row(15).setOnes();
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand, o);
+  auto tm = std::make_shared<const TerrainModel>(t);
+  SafetyConstraints sc(tm, RobotParams());
+  SafetyParams old_p;
+  old_p.swept_stop = false;
+  SafetyConstraints sc_old(tm, RobotParams(), old_p);
+  int clear = 0, old_contradict = 0;
+  std::uint64_t z = 12345;
+  auto uni = [&z](double lo, double hi) {
+    z = z * 6364136223846793005ULL + 1442695040888963407ULL;
+    return lo + (hi - lo) * static_cast<double>(z >> 11) / 9007199254740992.0;
+  };
+  for (int k = 0; k < 2000; ++k) {
+    SimState st;
+    st.body.x = uni(9.0, 11.4);
+    st.body.y = uni(8.6, 11.4);
+    st.body.yaw = uni(-3.14159, 3.14159);
+    st.body.u = uni(-0.3, 0.5);
+    st.body.v = uni(-0.2, 0.2);
+    st.body.r = uni(-0.6, 0.6);
+    st.v_ref = st.body.u * 1.5 / 0.46;
+    st.mode.mode = st.mode.target = Mode::Water;
+    ConstraintSet cs, old;
+    sc.build(st, nullptr, 0, 0, cs);
+    sc_old.build(st, nullptr, 0, 0, old);
+    bool ok = true;
+    for (int i = 0; i < cs.size(); ++i)
+      if (cs.kind[i] == static_cast<std::uint8_t>(ConstraintKind::Obstacle) && !(cs.distance[i] >= SafetyParams().margin)) ok = false;
+    if (!ok) continue;
+    ++clear;
+    const double ab = std::fabs(st.body.u) > 1e-3 ? (st.body.u > 0.0 ? -1.0 : 1.0) : 0.0;
+    EXPECT_TRUE(satisfies(cs, ab, 0.0, 1e-9)) << "state " << k;
+    // Old rows: is any command in the box feasible? (grid search)
+    bool any = false;
+    for (int i = 0; i <= 40 && !any; ++i)
+      for (int j = 0; j <= 40 && !any; ++j) any = satisfies(old, -1.0 + 0.05 * i, -1.0 + 0.05 * j, 0.0);
+    old_contradict += !any;
+  }
+  EXPECT_GT(clear, 500);
+  EXPECT_GT(old_contradict, 0);
 }
 
 TEST(SafetyConstraints, BoundaryRowsNearTheMapEdge) {

@@ -76,6 +76,11 @@ struct SafetyParams {
   /// of a comfort row (stability, give-way), a terrain row (shore, grounding) 9 times.
   double priority_collision = 10.0;
   double priority_terrain = 3.0;
+  /// Static hazards (obstacle, shore, grounding, map edge) get rows on the swept stopping
+  /// region: the hull's poses while it follows the backup command (brake on the ground,
+  /// reverse paddling afloat) until it stops; false: the nearest points of the hull now
+  /// and the 1-D stopping distance d_brake (the rows before issue #10).
+  bool swept_stop = true;
   int max_vessels = 4;           ///< nearest vessels that get a barrier row
   double vessel_range = 12.0;    ///< vessels farther than this (hull to disc, m) get no row
   // Shoreline stability.
