@@ -35,6 +35,36 @@ double diamond_angle(double x, double y) {
 
 double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
+// Whether some command in the box meets every row of cs (and a_w <= 0 if port_closed):
+// the feasible set is a convex polygon, so it is non-empty iff one of its candidate
+// vertices (pairwise intersections of the rows and box edges, the box corners) or the
+// hint point meets every row (to 1e-9).
+bool feasible_2d(const ConstraintSet& cs, double hint0, double hint1, bool port_closed) {
+  std::vector<std::array<double, 3>> R;
+  R.reserve(static_cast<size_t>(cs.size() + 5));
+  for (int i = 0; i < cs.size(); ++i) R.push_back({cs.A[2 * i], cs.A[2 * i + 1], cs.b[i]});
+  R.push_back({1.0, 0.0, cs.hi[0]});
+  R.push_back({-1.0, 0.0, -cs.lo[0]});
+  R.push_back({0.0, 1.0, port_closed ? std::min(0.0, cs.hi[1]) : cs.hi[1]});
+  R.push_back({0.0, -1.0, -cs.lo[1]});
+  auto ok = [&R](double x, double y) {
+    for (const auto& r : R)
+      if (r[0] * x + r[1] * y > r[2] + 1e-9 * (1.0 + std::fabs(r[2]))) return false;
+    return true;
+  };
+  if (ok(hint0, hint1)) return true;
+  const size_t n = R.size();
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j) {
+      const double det = R[i][0] * R[j][1] - R[i][1] * R[j][0];
+      if (std::fabs(det) < 1e-12) continue;
+      const double x = (R[i][2] * R[j][1] - R[j][2] * R[i][1]) / det;
+      const double y = (R[i][0] * R[j][2] - R[j][0] * R[i][2]) / det;
+      if (ok(x, y)) return true;
+    }
+  return false;
+}
+
 }  // namespace
 
 const char* constraint_kind_name(ConstraintKind k) {
@@ -316,6 +346,7 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   poses[0] = Pose{b.x, b.y, c, s};
   double a_b0 = 0.0;
   double sweep_ext = 0.0;  // farthest pose centre from the centre now (m)
+  double sweep_T = 0.0, sweep_ds = 0.0;  // duration of the sweep and its pose spacing (s)
   if (P.swept_stop) {
     const double cur_x = afloat ? st.current_x : 0.0, cur_y = afloat ? st.current_y : 0.0;
     // Velocities relative to the water afloat (the current carries the hull on top).
@@ -341,6 +372,8 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     if (T > 1e-6) {
       const int n = std::min(kMaxPoses - 1, std::max(1, static_cast<int>(std::ceil(T / 0.1))));
       const double ds = T / n;
+      sweep_T = T;
+      sweep_ds = ds;
       constexpr int kSub = 4;
       const double dt = ds / kSub;
       double x = b.x, y = b.y, yaw = b.yaw, tt = 0.0;
@@ -478,22 +511,21 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
 
   // ---- vessels: the nearest max_vessels within vessel_range
   if (n_vessels > 0 && P.max_vessels > 0) {
-    struct VHit { Hit hit; double vbx, vby; };
+    struct VHit { Hit hit; double vbx, vby; double d_now; };
     std::vector<VHit> vh;
-    for (int i = 0; i < n_vessels; ++i) {
-      const VesselState& v = vessels[i];
-      const double dx = v.x - b.x, dy = v.y - b.y;
-      const double bx = c * dx + s * dy, by = -s * dx + c * dy;
+    // Nearest points of the hull at pose (px, py, pc, ps) and a disc at (vx_, vy_) of
+    // radius rad, in that pose's body frame.
+    auto disc_hit = [&](double px, double py, double pc, double ps, double vx_, double vy_, double rad, Hit& hv) {
+      const double dx = vx_ - px, dy = vy_ - py;
+      const double bx = pc * dx + ps * dy, by = -ps * dx + pc * dy;
       const double cbx = clampd(bx, -hl, hl), cby = clampd(by, -hw, hw);
       const double dc = std::hypot(bx - cbx, by - cby);
-      const double d = dc - v.radius;
-      if (d > P.vessel_range) continue;
-      Hit hv{};
+      const double d = dc - rad;
       hv.cx = cbx;
       hv.cy = cby;
       if (dc > 1e-9) {  // nearest point of the disc
-        hv.qx = cbx + (bx - cbx) * (1.0 - v.radius / dc);
-        hv.qy = cby + (by - cby) * (1.0 - v.radius / dc);
+        hv.qx = cbx + (bx - cbx) * (1.0 - rad / dc);
+        hv.qy = cby + (by - cby) * (1.0 - rad / dc);
         if (d <= 0.0) {  // disc overlaps the hull: keep the normal towards its centre
           hv.qx = bx;
           hv.qy = by;
@@ -503,11 +535,41 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
         hv.qy = by;
       }
       hv.d = std::max(d, 0.0);
-      vh.push_back(VHit{hv, c * v.vx + s * v.vy, -s * v.vx + c * v.vy});
+      return d;
+    };
+    // Swept vessel rows: the hull on its backup poses (held at the last one once it has
+    // stopped) against the vessel on its constant-velocity track, over at least the
+    // prediction horizon; the vessel's motion is inside the distance then.
+    const bool swept_v = P.swept_stop && P.swept_vessels;
+    for (int i = 0; i < n_vessels; ++i) {
+      const VesselState& v = vessels[i];
+      Hit hv{};
+      const double d = disc_hit(b.x, b.y, c, s, v.x, v.y, v.radius, hv);
+      if (d > P.vessel_range) continue;
+      if (swept_v) {
+        const int m = static_cast<int>(std::ceil(std::max(sweep_T, P.horizon) / 0.1 - 1e-9));
+        int jbest = 0;
+        for (int q = 1; q <= m; ++q) {
+          const double tq = std::min(q * 0.1, 8.0);
+          const int j = sweep_ds > 0.0 ? std::min(n_poses - 1, static_cast<int>(std::lround(tq / sweep_ds))) : 0;
+          const Pose& pj = poses[static_cast<size_t>(j)];
+          Hit hq{};
+          disc_hit(pj.x, pj.y, pj.c, pj.s, v.x + v.vx * tq, v.y + v.vy * tq, v.radius, hq);
+          if (hq.d < hv.d) {
+            hv = hq;
+            jbest = j;
+          }
+        }
+        hv = to_now(hv, jbest);
+      }
+      vh.push_back(VHit{hv, c * v.vx + s * v.vy, -s * v.vx + c * v.vy, d});
     }
     std::sort(vh.begin(), vh.end(), [](const VHit& a, const VHit& bb) { return a.hit.d < bb.hit.d; });
     const size_t nv = std::min(vh.size(), static_cast<size_t>(P.max_vessels));
-    for (size_t i = 0; i < nv; ++i) add_barrier(vh[i].hit, vh[i].vbx, vh[i].vby, ConstraintKind::Vessel);
+    for (size_t i = 0; i < nv; ++i) {
+      if (swept_v) add_static(vh[i].hit, ConstraintKind::Vessel);
+      else add_barrier(vh[i].hit, vh[i].vbx, vh[i].vby, ConstraintKind::Vessel);
+    }
   }
 
   // ---- map boundary: the centre must stay within the cell-centre extent (the
@@ -587,6 +649,9 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       const bool starboard = bearing < 0.0 && bearing >= -1.9634954084936207;  // 112.5 deg
       if (head_on || starboard) give = true;
     }
+    // The rule yields where it would forbid the only escape: it is kept only if the
+    // other rows (and the box) leave a command with a_w <= 0 (P.give_way_yields).
+    if (give && P.give_way_yields && !feasible_2d(out, a_b0, a_b1, true)) give = false;
     if (give) out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN());
   }
 }

@@ -439,11 +439,26 @@ TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {
   };
   ASSERT_TRUE(std::isfinite(vessel_limit(still)));
   // Bow at 5.25, disc edge at 8.25: d = 3 m; at rest the row is k v_s a_v <= gamma (d -
-  // margin); with the vessel approaching at 1 m/s, gamma (d - margin - 1^2 / (2
-  // brake_water)) - 1 (the belt reference is 0 at rest: no reference lag).
+  // margin) for the still vessel.
   const double r = vessel_limit(coming) / vessel_limit(still);
-  EXPECT_NEAR(r, (p.gamma * (3.0 - p.margin - 1.0 / (2.0 * p.brake_water)) - 1.0) / (p.gamma * (3.0 - p.margin)), 1e-9);
+  // Swept vessel rows (default): the robot at rest stays put, the vessel comes 1 m/s x
+  // horizon 2 s = 2 m closer, so the distance in the row is 3 - 2 = 1 m; the vessel's
+  // motion is inside it.
+  EXPECT_NEAR(r, (p.gamma * (3.0 - p.horizon * 1.0 - p.margin)) / (p.gamma * (3.0 - p.margin)), 1e-9);
   EXPECT_GT(vessel_limit(still), 0.0);
+  // The rows at the hull now (swept_vessels = false): gamma (d - margin - 1^2 / (2
+  // brake_water)) - 1 (the belt reference is 0 at rest: no reference lag).
+  SafetyParams q;
+  q.swept_vessels = false;
+  SafetyConstraints sc_now(std::make_shared<const TerrainModel>(t), RobotParams(), q);
+  env.set_vessels({VesselSpec::line(8.25 + 1.0, 10.0, 0.0, 0.0, 1.0)});
+  env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+  sc_now.build(env.sim().state(), env.sim().vessel_states().data(), 1, 0, still);
+  env.set_vessels({VesselSpec::line(8.25 + 1.0, 10.0, 3.14159265358979, 1.0, 1.0)});
+  env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+  sc_now.build(env.sim().state(), env.sim().vessel_states().data(), 1, 0, coming);
+  const double r_now = vessel_limit(coming) / vessel_limit(still);
+  EXPECT_NEAR(r_now, (p.gamma * (3.0 - p.margin - 1.0 / (2.0 * p.brake_water)) - 1.0) / (p.gamma * (3.0 - p.margin)), 1e-9);
 }
 
 TEST(SafetyConstraints, SwimSpeedIsTheSteadyStateOfThrustAndDrag) {

@@ -81,6 +81,10 @@ struct SafetyParams {
   /// reverse paddling afloat) until it stops; false: the nearest points of the hull now
   /// and the 1-D stopping distance d_brake (the rows before issue #10).
   bool swept_stop = true;
+  /// With swept_stop: vessel rows on the same backup poses against each vessel's
+  /// constant-velocity track, over at least `horizon` (the vessel's motion inside the
+  /// distance); false: the rows at the hull now with the closing speed in d_brake.
+  bool swept_vessels = true;
   int max_vessels = 4;           ///< nearest vessels that get a barrier row
   double vessel_range = 12.0;    ///< vessels farther than this (hull to disc, m) get no row
   // Shoreline stability.
@@ -99,6 +103,9 @@ struct SafetyParams {
   double give_way_tcpa = 6.0;
   double give_way_cpa = 3.0;     ///< ... and closer than this beyond both radii (m)
   double head_on_angle = 0.39269908169872414;  ///< head-on: bearing and reciprocal course within this (rad, 22.5 deg)
+  /// The give-way row yields where it would forbid the only escape: it is left out when
+  /// the other rows and the box leave no command with a_w <= 0.
+  bool give_way_yields = true;
   // Box limits on the normalised command.
   std::array<double, 2> lo = {-1.0, -1.0};  ///< lower bounds of (a_v, a_w)
   std::array<double, 2> hi = {1.0, 1.0};    ///< upper bounds of (a_v, a_w)
