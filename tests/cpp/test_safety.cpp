@@ -417,6 +417,45 @@ TEST(SafetyConstraints, GiveWayOnlyWhenTheClosestApproachIsNear) {
   EXPECT_EQ(give_way_rows(12.0), 1);  // 7 m: tcpa 5.0 s
 }
 
+TEST(SafetyConstraints, GiveWayYieldsWhereItWouldForbidTheOnlyEscape) {
+  // A head-on vessel (5 m ahead, 1 m/s: closest approach in 5 s) calls for the give-way
+  // row a_w <= 0. An obstacle cell 0.08 m off the starboard bow corner (inside the 0.12 m
+  // margin) makes its row demand a turn to port, a_w >= 0.04 / (k c_x w_s) > 0 (n = -y,
+  // hull point c = (0.25, -0.21)): with the rule no command is left, so the rule yields;
+  // with give_way_yields = false both rows are there (and contradict).
+  GridU8 o = GridU8::Zero(kN, kN);
+  o(18, 10) = 1;  // x in [5, 5.5), y in [9, 9.5)
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand, o);
+  auto obs = obs_buf();
+  SafetyParams strict;
+  strict.give_way_yields = false;
+  auto tmod = std::make_shared<const TerrainModel>(t);
+  SafetyConstraints sc(tmod, RobotParams()), sc_strict(tmod, RobotParams(), strict);
+  auto rows = [&](const SafetyConstraints& b, double y) {
+    EnvCore env = make_env(t);
+    env.set_vessels({VesselSpec::line(10.0, y, 3.14159265358979, 1.0, 1.0)});
+    env.reset(5.0, y, 0.0, 0, 18.0, y, 1, obs.data());
+    ConstraintSet cs;
+    b.build(env.sim().state(), env.sim().vessel_states().data(), 1, env.domain_at(5.0, y), cs);
+    return cs;
+  };
+  const ConstraintSet yielded = rows(sc, 9.79), strict_rows = rows(sc_strict, 9.79);
+  ASSERT_GE(count_kind(strict_rows, ConstraintKind::Obstacle), 1);
+  EXPECT_EQ(count_kind(strict_rows, ConstraintKind::GiveWay), 1);
+  EXPECT_EQ(count_kind(yielded, ConstraintKind::GiveWay), 0);
+  // The escape is a turn to port: allowed by the yielded rows, not by the strict ones.
+  bool port_ok = false, strict_ok = false;
+  for (int i = 0; i <= 40; ++i)
+    for (int j = 0; j <= 40; ++j) {
+      port_ok |= satisfies(yielded, -1.0 + 0.05 * i, -1.0 + 0.05 * j);
+      strict_ok |= satisfies(strict_rows, -1.0 + 0.05 * i, -1.0 + 0.05 * j);
+    }
+  EXPECT_TRUE(port_ok);
+  EXPECT_FALSE(strict_ok);
+  // Clear of the obstacle (1 m farther to port) the rule stays.
+  EXPECT_EQ(count_kind(rows(sc, 10.79), ConstraintKind::GiveWay), 1);
+}
+
 TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {
   auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand);
   auto obs = obs_buf();
