@@ -29,11 +29,19 @@
 ///    stops (afloat it decays with tau_sway = (m + Y_vdot) / Y_v = 1.7 s; 0 on the ground);
 ///    afloat the yaw part of the approach decays the same way, with tau_yaw =
 ///    (I_z + N_rdot) / N_r = 2.1 s.
-///  - vessel: the same against a vessel's disc, with the vessel's velocity.
+///    With swept_stop (the default) the static rows (obstacle, shore, grounding, boundary)
+///    are built on the swept stopping region instead: the hull's poses under a backup
+///    command a_b (stop on the ground, full reverse afloat) until it stops; d the smallest
+///    hull-to-hazard distance over them, c and n at that pose taken into the body frame
+///    now, and the row k [n_x v_s (a_v - a_b,v) + (n_y c_x - n_x c_y) w_s (a_w - a_b,w)]
+///    <= gamma (d - margin): a_b meets every static row while the region is clear.
+///  - vessel: the same against a vessel's disc, with the vessel's velocity (swept_vessels:
+///    the backup poses against the vessel's constant-velocity track, over >= horizon).
 ///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
 ///  - give_way: in water, a vessel on a collision course head-on or crossing from
 ///    starboard, with the closest approach within give_way_tcpa, forbids turning to port:
-///    a_w <= 0 (COLREGs rules 14 and 15).
+///    a_w <= 0 (COLREGs rules 14 and 15); with give_way_yields it is left out where the
+///    other rows leave no command with a_w <= 0.
 /// Hazards are clustered by bearing: one row per angular sector around the robot (the
 /// sector's nearest hazard of each kind).
 
