@@ -130,6 +130,7 @@ void register_safety(py::module_& m) {
   CDHSSRL_FIELD(swept_stop, "static hazards get rows on the swept stopping region (the hull's poses while it brakes)");
   CDHSSRL_FIELD(swept_vessels, "with swept_stop: vessel rows on the backup poses against each vessel's track");
   CDHSSRL_FIELD(give_way_yields, "leave the give-way row out where the other rows leave no command with a_w <= 0");
+  CDHSSRL_FIELD(backup_credit, "with swept_stop: reference the swept rows to the backup command instead of 0");
   CDHSSRL_FIELD(max_vessels, "nearest vessels that get a row");
   CDHSSRL_FIELD(vessel_range, "vessels farther than this get no row (m)");
   CDHSSRL_FIELD(slope_start, "stability limits start above this slope (rad)");

@@ -442,7 +442,8 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     }
     const double a0 = kr * nx * vs_;
     const double a1 = kr * (ny * hit.cx - nx * hit.cy) * ws_;
-    out.add(a0, a1, P.gamma * (hit.d - P.margin) + a0 * a_b0 + a1 * a_b1, kind, hit.d, priority(kind));
+    const double shift = P.backup_credit ? a0 * a_b0 + a1 * a_b1 : 0.0;
+    out.add(a0, a1, P.gamma * (hit.d - P.margin) + shift, kind, hit.d, priority(kind));
   };
 
   // ---- static hazards in the window: obstacles, shore, grounding (one row per sector)
@@ -651,7 +652,9 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     }
     // The rule yields where it would forbid the only escape: it is kept only if the
     // other rows (and the box) leave a command with a_w <= 0 (P.give_way_yields).
-    if (give && P.give_way_yields && !feasible_2d(out, a_b0, a_b1, true)) give = false;
+    if (give && P.give_way_yields &&
+        !feasible_2d(out, P.backup_credit ? a_b0 : 0.0, P.backup_credit ? a_b1 : 0.0, true))
+      give = false;
     if (give) out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN());
   }
 }

@@ -148,13 +148,14 @@ TEST(SafetyConstraints, BrakingDistanceTightensTheRowWhenApproaching) {
   EXPECT_NEAR(bb_old / a0_old, p.gamma * (d_old - p.margin - u * u / (2.0 * p.brake_ground)) / 1.5, 0.02);
 }
 
-TEST(SafetyConstraints, SweptRowsAfloatAllAdmitTheBackupCommand) {
+TEST(SafetyConstraints, SweptRowsAfloatNeverContradict) {
   // Deep water (2 m) with a pocket of obstacle cells: walls at x in [12, 12.5) and along
   // y in [12, 12.5) and [7.5, 8). Afloat states moving in the pocket with surge, sway and
   // yaw (seeded draws): whenever the swept stopping region is clear (every static row's
-  // distance >= margin, h >= 0), the backup command (full reverse against the surge, no turn) meets
-  // every row, so the rows never contradict each other; the old rows (the hull now,
-  // 1-D stopping distance) do contradict in some of these states.
+  // distance >= margin, h >= 0), the stop command a = 0 meets every row (and with
+  // backup_credit the backup command, full reverse against the surge, no turn), so the
+  // rows never contradict each other; the old rows (the hull now, 1-D stopping
+  // distance) do contradict in some of these states.
   GridU8 o = GridU8::Zero(kN, kN);
   o.col(24).setOnes();
   o.row(24).setOnes();
@@ -165,6 +166,9 @@ TEST(SafetyConstraints, SweptRowsAfloatAllAdmitTheBackupCommand) {
   SafetyParams old_p;
   old_p.swept_stop = false;
   SafetyConstraints sc_old(tm, RobotParams(), old_p);
+  SafetyParams credit_p;
+  credit_p.backup_credit = true;
+  SafetyConstraints sc_credit(tm, RobotParams(), credit_p);
   int clear = 0, old_contradict = 0;
   std::uint64_t z = 12345;
   auto uni = [&z](double lo, double hi) {
@@ -181,8 +185,9 @@ TEST(SafetyConstraints, SweptRowsAfloatAllAdmitTheBackupCommand) {
     st.body.r = uni(-0.6, 0.6);
     st.v_ref = st.body.u * 1.5 / 0.46;
     st.mode.mode = st.mode.target = Mode::Water;
-    ConstraintSet cs, old;
+    ConstraintSet cs, old, credit;
     sc.build(st, nullptr, 0, 0, cs);
+    sc_credit.build(st, nullptr, 0, 0, credit);
     sc_old.build(st, nullptr, 0, 0, old);
     bool ok = true;
     for (int i = 0; i < cs.size(); ++i)
@@ -190,7 +195,8 @@ TEST(SafetyConstraints, SweptRowsAfloatAllAdmitTheBackupCommand) {
     if (!ok) continue;
     ++clear;
     const double ab = std::fabs(st.body.u) > 1e-3 ? (st.body.u > 0.0 ? -1.0 : 1.0) : 0.0;
-    EXPECT_TRUE(satisfies(cs, ab, 0.0, 1e-9)) << "state " << k;
+    EXPECT_TRUE(satisfies(cs, 0.0, 0.0, 1e-9)) << "state " << k;
+    EXPECT_TRUE(satisfies(credit, ab, 0.0, 1e-9)) << "state " << k;
     // Old rows: is any command in the box feasible? (grid search)
     bool any = false;
     for (int i = 0; i <= 40 && !any; ++i)

@@ -93,6 +93,12 @@ struct SafetyParams {
   /// constant-velocity track, over at least `horizon` (the vessel's motion inside the
   /// distance); false: the rows at the hull now with the closing speed in d_brake.
   bool swept_vessels = true;
+  /// With swept_stop: reference the swept rows to the backup command a_b (k A (a - a_b)
+  /// <= gamma h: the reverse thrust afloat is credited) instead of the stop command 0
+  /// (k A a <= gamma h, the default). Both leave a common feasible command while every
+  /// swept region is clear; crediting a_b let the adversarial policy keep full forward
+  /// thrust near obstacles afloat (2 collisions in 1000 water episodes, 0 without).
+  bool backup_credit = false;
   int max_vessels = 4;           ///< nearest vessels that get a barrier row
   double vessel_range = 12.0;    ///< vessels farther than this (hull to disc, m) get no row
   // Shoreline stability.
