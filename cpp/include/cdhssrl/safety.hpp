@@ -33,8 +33,9 @@
 ///    are built on the swept stopping region instead: the hull's poses under a backup
 ///    command a_b (stop on the ground, full reverse afloat) until it stops; d the smallest
 ///    hull-to-hazard distance over them, c and n at that pose taken into the body frame
-///    now, and the row k [n_x v_s (a_v - a_b,v) + (n_y c_x - n_x c_y) w_s (a_w - a_b,w)]
-///    <= gamma (d - margin): a_b meets every static row while the region is clear.
+///    now, and the row k [n_x v_s a_v + (n_y c_x - n_x c_y) w_s a_w] <= gamma (d - margin):
+///    the stop command meets every static row while the region is clear (backup_credit:
+///    the rows referenced to a_b instead, k A (a - a_b) <= gamma (d - margin)).
 ///  - vessel: the same against a vessel's disc, with the vessel's velocity (swept_vessels:
 ///    the backup poses against the vessel's constant-velocity track, over >= horizon).
 ///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
