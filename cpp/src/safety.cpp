@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "cdhssrl/costmap.hpp"  // climbable_slope
+
 namespace cdhssrl {
 
 namespace {
@@ -32,6 +34,36 @@ double diamond_angle(double x, double y) {
 }
 
 double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+// Whether some command in the box meets every row of cs (and a_w <= 0 if port_closed):
+// the feasible set is a convex polygon, so it is non-empty iff one of its candidate
+// vertices (pairwise intersections of the rows and box edges, the box corners) or the
+// hint point meets every row (to 1e-9).
+bool feasible_2d(const ConstraintSet& cs, double hint0, double hint1, bool port_closed) {
+  std::vector<std::array<double, 3>> R;
+  R.reserve(static_cast<size_t>(cs.size() + 5));
+  for (int i = 0; i < cs.size(); ++i) R.push_back({cs.A[2 * i], cs.A[2 * i + 1], cs.b[i]});
+  R.push_back({1.0, 0.0, cs.hi[0]});
+  R.push_back({-1.0, 0.0, -cs.lo[0]});
+  R.push_back({0.0, 1.0, port_closed ? std::min(0.0, cs.hi[1]) : cs.hi[1]});
+  R.push_back({0.0, -1.0, -cs.lo[1]});
+  auto ok = [&R](double x, double y) {
+    for (const auto& r : R)
+      if (r[0] * x + r[1] * y > r[2] + 1e-9 * (1.0 + std::fabs(r[2]))) return false;
+    return true;
+  };
+  if (ok(hint0, hint1)) return true;
+  const size_t n = R.size();
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j) {
+      const double det = R[i][0] * R[j][1] - R[i][1] * R[j][0];
+      if (std::fabs(det) < 1e-12) continue;
+      const double x = (R[i][2] * R[j][1] - R[j][2] * R[i][1]) / det;
+      const double y = (R[i][0] * R[j][2] - R[j][0] * R[i][2]) / det;
+      if (ok(x, y)) return true;
+    }
+  return false;
+}
 
 }  // namespace
 
@@ -109,24 +141,29 @@ SafetyConstraints::SafetyConstraints(std::shared_ptr<const TerrainModel> model, 
       const double depth = t.depth_at(iy, ix);
       if (depth >= df) continue;  // afloat: no ground hazard
       const std::uint8_t m = mats(iy, ix);
-      const double mu = model_->friction(m), fr = model_->rolling(m);
+      // The cell's ground as the dynamics see it (dynamics_common.hpp, track_traction):
+      // mu scaled by each mode's traction on this material, wet soil where the material
+      // is saturated or under water (depth > 0 at the cell).
+      Material mat;
+      mat.friction = model_->friction(m);
+      mat.rolling_resistance = model_->rolling(m);
+      mat.fin_gain = model_->fin_gain(m);
+      mat.saturated = model_->saturated(m);
+      const bool wet = wet_soil(mat.fin_gain, mat.saturated, depth);
       const double theta = slope(iy, ix);
       std::uint8_t code = 0;
-      if (theta >= std::atan(std::max(0.0, mu - fr))) code |= 1;  // the cost map's lethal slope
+      // No mode climbs it: the cost map's lethal slope (climbable_slope, the best mode's).
+      if (theta >= climbable_slope(mat, depth, robot_.modes)) code |= 1;
       if (depth > 0.0) {
         for (int k = 0; k < 3; ++k) {
-          const double margin = mu * robot_.modes[static_cast<size_t>(k)].traction_efficiency - fr;
+          const double margin =
+              mat.friction * robot_.modes[static_cast<size_t>(k)].traction(mat.fin_gain, wet) - mat.rolling_resistance;
           if (margin <= 0.0 || theta >= std::atan(margin)) code |= static_cast<std::uint8_t>(2 << k);
         }
       }
       hazard_(iy, ix) = code;
     }
   }
-  best_traction_mode_ = 0;
-  for (int k = 1; k < 3; ++k)
-    if (robot_.modes[static_cast<size_t>(k)].traction_efficiency >
-        robot_.modes[static_cast<size_t>(best_traction_mode_)].traction_efficiency)
-      best_traction_mode_ = k;
   // Steady swimming speed at full command per mode: 2 T(V, u) = X_u u + X_uu u^2.
   for (int k = 0; k < 3; ++k) {
     const ModeConfig& mc = robot_.modes[static_cast<size_t>(k)];
@@ -155,11 +192,12 @@ SafetyConstraints::SafetyConstraints(std::shared_ptr<const TerrainModel> model, 
   }
 }
 
-int SafetyConstraints::mode_for_hazards(const ModeState& m) const {
-  const int a = static_cast<int>(m.mode), b = static_cast<int>(m.target);
-  return robot_.modes[static_cast<size_t>(b)].traction_efficiency > robot_.modes[static_cast<size_t>(a)].traction_efficiency
-             ? b
-             : a;
+std::uint8_t SafetyConstraints::grounding_mask(const ModeState& m) const {
+  // A cell grounds the robot over the prediction if it grounds both the mode it is in
+  // and the mode it is reconfiguring to (the better of the two, per cell: the target's
+  // traction arrives within reconfig_time, about the prediction horizon).
+  return static_cast<std::uint8_t>(2 << static_cast<int>(m.mode)) |
+         static_cast<std::uint8_t>(2 << static_cast<int>(m.target));
 }
 
 std::array<double, 2> SafetyConstraints::command_scale(const SimState& st) const {
@@ -277,22 +315,151 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     out.add(a0, a1, bb, kind, hit.d, priority(kind));
   };
 
-  // ---- static hazards in the window: obstacles, shore, grounding (one row per sector)
+  // ---- the swept stopping region: the hull's poses while it follows the backup command
+  // a_b until it stops (P.swept_stop; else only the pose now). Backup: on the ground the
+  // stop command (the tracks follow the rate-limited reference: surge decelerates at >=
+  // brake_ground, yaw at >= brake_ground / circ); afloat full reverse paddling within
+  // the box and the stability limit (surge: the belt reference lag t_ref, then
+  // brake_water), the sway and yaw relative to the water decaying with tau_sway and
+  // tau_yaw, the water current carrying the hull. The static rows are then
+  //   k A_c (a - a_b) <= gamma (d_sweep - margin),
+  // d_sweep the smallest hull-to-hazard distance over the poses, A_c the command's
+  // effect on the approach speed of the hull point nearest the hazard (at the pose
+  // where the smallest distance is), taken rigidly with the hull now: a_b satisfies
+  // every static row while the swept region is clear, so these rows never contradict
+  // each other, and following a_b keeps the region clear (its poses are the tail of
+  // the present ones).
   const Terrain& t = model_->terrain();
   const GridGeometry& g = t.geometry();
   const double res = g.resolution, h = 0.5 * res;
   const double hl = 0.5 * robot_.hull_length, hw = 0.5 * robot_.hull_width;
   const double circ = std::hypot(hl, hw);
-  const double reach = P.sense_range + circ + h * 1.41422;
+  const Cell c_here = model_->clamp_cell(b.x, b.y);
+  const double theta_here = afloat ? 0.0 : t.slope_at(c_here.iy, c_here.ix);
+  double vlim_stab = 1.0 - (1.0 - P.slope_speed_min) *
+                               clampd((theta_here - P.slope_start) / (P.slope_full - P.slope_start), 0.0, 1.0);
+  if (domain == static_cast<int>(Domain::Transition)) vlim_stab = std::min(vlim_stab, P.transition_speed);
+  struct Pose { double x, y, c, s; };
+  constexpr int kMaxPoses = 25;
+  std::array<Pose, kMaxPoses> poses;
+  int n_poses = 1;
+  poses[0] = Pose{b.x, b.y, c, s};
+  double a_b0 = 0.0;
+  double sweep_ext = 0.0;  // farthest pose centre from the centre now (m)
+  double sweep_T = 0.0, sweep_ds = 0.0;  // duration of the sweep and its pose spacing (s)
+  if (P.swept_stop) {
+    const double cur_x = afloat ? st.current_x : 0.0, cur_y = afloat ? st.current_y : 0.0;
+    // Velocities relative to the water afloat (the current carries the hull on top).
+    const double u0 = b.u - (c * cur_x + s * cur_y), v0 = afloat ? b.v - (-s * cur_x + c * cur_y) : 0.0;
+    const double r0 = b.r;
+    const double au = std::fabs(u0), ar = std::fabs(r0), av = std::fabs(v0);
+    const double alpha_r = P.brake_ground / circ;
+    double T = 0.0;
+    if (afloat) {
+      if (au > 1e-3) {
+        a_b0 = u0 > 0.0 ? -std::min({1.0, -P.lo[0], vlim_stab}) : std::min({1.0, P.hi[0], vlim_stab});
+        // (Full reverse decelerates the swimming hull by ~0.5 m/s^2, thrust plus drag:
+        // brake_water 0.3 is below it.)
+        T = std::max(T, t_ref + au / P.brake_water);
+      }
+      if (av > 1e-3) T = std::max(T, 3.0 * tau_sway);
+      if (ar > 1e-3) T = std::max(T, 3.0 * tau_yaw);
+      if (std::hypot(cur_x, cur_y) > 1e-3) T = std::max(T, 1e-3);
+    } else {
+      T = std::max(au / P.brake_ground, ar / alpha_r);
+    }
+    T = std::min(T, 8.0);
+    if (T > 1e-6) {
+      const int n = std::min(kMaxPoses - 1, std::max(1, static_cast<int>(std::ceil(T / 0.1))));
+      const double ds = T / n;
+      sweep_T = T;
+      sweep_ds = ds;
+      constexpr int kSub = 4;
+      const double dt = ds / kSub;
+      double x = b.x, y = b.y, yaw = b.yaw, tt = 0.0;
+      auto surge = [&](double tm) {  // water- or ground-relative surge speed at time tm
+        if (afloat) {
+          if (tm <= t_ref) return u0;
+          const double left = au - P.brake_water * (tm - t_ref);
+          return left > 0.0 ? std::copysign(left, u0) : 0.0;
+        }
+        const double left = au - P.brake_ground * tm;
+        return left > 0.0 ? std::copysign(left, u0) : 0.0;
+      };
+      auto yawrate = [&](double tm) {
+        if (afloat) return r0 * std::exp(-tm / tau_yaw);
+        const double left = ar - alpha_r * tm;
+        return left > 0.0 ? std::copysign(left, r0) : 0.0;
+      };
+      for (int j = 1; j <= n; ++j) {
+        for (int q = 0; q < kSub; ++q) {
+          const double tm = tt + 0.5 * dt;
+          const double uu = surge(tm), vv = afloat ? v0 * std::exp(-tm / tau_sway) : 0.0, rr = yawrate(tm);
+          const double ym = yaw + 0.5 * dt * rr;
+          const double cm = std::cos(ym), sm = std::sin(ym);
+          x += dt * (cm * uu - sm * vv + cur_x);
+          y += dt * (sm * uu + cm * vv + cur_y);
+          yaw += dt * rr;
+          tt += dt;
+        }
+        poses[static_cast<size_t>(j)] = Pose{x, y, std::cos(yaw), std::sin(yaw)};
+        sweep_ext = std::max(sweep_ext, std::hypot(x - b.x, y - b.y));
+      }
+      n_poses = n + 1;
+    }
+  }
+  const double a_b1 = 0.0;
+  // A hit at pose j (its body frame) moved into the body frame now.
+  auto to_now = [&](const Hit& hj, int j) {
+    if (j == 0) return hj;
+    const Pose& pj = poses[static_cast<size_t>(j)];
+    auto tr = [&](double px, double py, double& ox, double& oy) {
+      const double wx = pj.x + pj.c * px - pj.s * py - b.x, wy = pj.y + pj.s * px + pj.c * py - b.y;
+      ox = c * wx + s * wy;
+      oy = -s * wx + c * wy;
+    };
+    Hit o = hj;
+    tr(hj.cx, hj.cy, o.cx, o.cy);
+    tr(hj.qx, hj.qy, o.qx, o.qy);
+    return o;
+  };
+  // The static row of a hit (already in the body frame now) with its swept distance.
+  auto add_static = [&](const Hit& hit, ConstraintKind kind) {
+    if (!P.swept_stop) {
+      add_barrier(hit, 0.0, 0.0, kind);
+      return;
+    }
+    double nx, ny;
+    const double ex = hit.qx - hit.cx, ey = hit.qy - hit.cy;
+    const double en = std::hypot(ex, ey);
+    if (en > 1e-9) {
+      nx = ex / en;
+      ny = ey / en;
+    } else {
+      const double r = std::hypot(hit.qx, hit.qy);
+      nx = r > 1e-9 ? hit.qx / r : 1.0;
+      ny = r > 1e-9 ? hit.qy / r : 0.0;
+    }
+    const double a0 = kr * nx * vs_;
+    const double a1 = kr * (ny * hit.cx - nx * hit.cy) * ws_;
+    const double shift = P.backup_credit ? a0 * a_b0 + a1 * a_b1 : 0.0;
+    out.add(a0, a1, P.gamma * (hit.d - P.margin) + shift, kind, hit.d, priority(kind));
+  };
+
+  // ---- static hazards in the window: obstacles, shore, grounding (one row per sector)
+  const double reach = P.sense_range + circ + h * 1.41422 + sweep_ext;
   const int S = P.sectors;
-  // Grounding rows keep the robot out of shallows it cannot climb in ANY mode (the best-
-  // traction one); shallows only the current mode cannot climb are left to the mode
-  // switch and the risk model (predict() uses the current mode), or a robot swimming to
-  // a beach it can climb only in land mode could never reach the shore to switch.
-  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << best_traction_mode_);
-  // best[kind][sector]
-  std::array<std::vector<Hit>, 3> best;
-  for (auto& v : best) v.assign(static_cast<size_t>(S), Hit{kInf, 0, 0, 0, 0});
+  // Grounding rows keep the robot out of shallows it cannot climb in ANY mode (every
+  // mode's bit set: theta >= climbable_slope, which the shore bit also marks, so in
+  // practice these cells get shore rows); shallows only the current mode cannot climb
+  // are left to the mode switch and the risk model (predict() uses the current mode),
+  // or a robot swimming to a beach it can climb only in transition mode could never
+  // reach the shore to switch.
+  constexpr std::uint8_t ground_all = 2 | 4 | 8;
+  // best[kind][sector], with the pose index of the smallest distance
+  std::array<std::array<Hit, 64>, 3> best;
+  std::array<std::array<int, 64>, 3> best_pose{};
+  for (auto& v : best) v.fill(Hit{kInf, 0, 0, 0, 0});
   const bool obstacles_near = model_->has_obstacles() && model_->obstacle_distance(b.x, b.y) <= reach + res;
   const GridU8& obs = t.obstacles();
   const int ix0 = std::max(0, static_cast<int>(std::floor((b.x - reach - g.x0) / res)));
@@ -300,6 +467,7 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
   const int iy0 = std::max(0, static_cast<int>(std::floor((b.y - reach - g.y0) / res)));
   const int iy1 = std::min(g.ny - 1, static_cast<int>(std::floor((b.y + reach - g.y0) / res)));
   const double reach2 = reach * reach;
+  const double cell_r = circ + h * 1.41422;
   Hit hit{};
   for (int iy = iy0; iy <= iy1; ++iy) {
     const double cy = g.cy(iy), dy = cy - b.y;
@@ -310,7 +478,7 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       } else {
         const std::uint8_t hz = hazard_(iy, ix);
         if (hz & 1) k = 1;
-        else if (hz & ground_bit) k = 2;
+        else if ((hz & ground_all) == ground_all) k = 2;
         else continue;
       }
       const double cx = g.cx(ix), dx = cx - b.x;
@@ -320,38 +488,45 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       int sec = static_cast<int>(diamond_angle(bx, by) * 0.25 * S);
       if (sec >= S) sec = S - 1;
       Hit& bst = best[static_cast<size_t>(k)][static_cast<size_t>(sec)];
-      // Cheap lower bound on the hull-to-cell distance before the exact one.
-      const double lb = std::sqrt(dx * dx + dy * dy) - circ - h * 1.41422;
-      if (lb >= bst.d) continue;
-      hull_cell_distance(b.x, b.y, c, s, cx, cy, h, hit);
-      if (hit.d < bst.d && hit.d <= P.sense_range) bst = hit;
+      int& bpose = best_pose[static_cast<size_t>(k)][static_cast<size_t>(sec)];
+      for (int j = 0; j < n_poses; ++j) {
+        const Pose& pj = poses[static_cast<size_t>(j)];
+        // Cheap lower bound on the hull-to-cell distance before the exact one.
+        const double lb = std::hypot(cx - pj.x, cy - pj.y) - cell_r;
+        if (lb >= bst.d) continue;
+        hull_cell_distance(pj.x, pj.y, pj.c, pj.s, cx, cy, h, hit);
+        if (hit.d < bst.d && (j > 0 || hit.d <= P.sense_range)) {
+          bst = hit;
+          bpose = j;
+        }
+      }
     }
   }
   const ConstraintKind kinds[3] = {ConstraintKind::Obstacle, ConstraintKind::Shore, ConstraintKind::Grounding};
   for (int k = 0; k < 3; ++k)
     for (int sec = 0; sec < S; ++sec) {
       const Hit& bst = best[static_cast<size_t>(k)][static_cast<size_t>(sec)];
-      if (std::isfinite(bst.d)) add_barrier(bst, 0.0, 0.0, kinds[k]);
+      if (std::isfinite(bst.d) && bst.d <= P.sense_range)
+        add_static(to_now(bst, best_pose[static_cast<size_t>(k)][static_cast<size_t>(sec)]), kinds[k]);
     }
 
   // ---- vessels: the nearest max_vessels within vessel_range
   if (n_vessels > 0 && P.max_vessels > 0) {
-    struct VHit { Hit hit; double vbx, vby; };
+    struct VHit { Hit hit; double vbx, vby; double d_now; };
     std::vector<VHit> vh;
-    for (int i = 0; i < n_vessels; ++i) {
-      const VesselState& v = vessels[i];
-      const double dx = v.x - b.x, dy = v.y - b.y;
-      const double bx = c * dx + s * dy, by = -s * dx + c * dy;
+    // Nearest points of the hull at pose (px, py, pc, ps) and a disc at (vx_, vy_) of
+    // radius rad, in that pose's body frame.
+    auto disc_hit = [&](double px, double py, double pc, double ps, double vx_, double vy_, double rad, Hit& hv) {
+      const double dx = vx_ - px, dy = vy_ - py;
+      const double bx = pc * dx + ps * dy, by = -ps * dx + pc * dy;
       const double cbx = clampd(bx, -hl, hl), cby = clampd(by, -hw, hw);
       const double dc = std::hypot(bx - cbx, by - cby);
-      const double d = dc - v.radius;
-      if (d > P.vessel_range) continue;
-      Hit hv{};
+      const double d = dc - rad;
       hv.cx = cbx;
       hv.cy = cby;
       if (dc > 1e-9) {  // nearest point of the disc
-        hv.qx = cbx + (bx - cbx) * (1.0 - v.radius / dc);
-        hv.qy = cby + (by - cby) * (1.0 - v.radius / dc);
+        hv.qx = cbx + (bx - cbx) * (1.0 - rad / dc);
+        hv.qy = cby + (by - cby) * (1.0 - rad / dc);
         if (d <= 0.0) {  // disc overlaps the hull: keep the normal towards its centre
           hv.qx = bx;
           hv.qy = by;
@@ -361,31 +536,73 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
         hv.qy = by;
       }
       hv.d = std::max(d, 0.0);
-      vh.push_back(VHit{hv, c * v.vx + s * v.vy, -s * v.vx + c * v.vy});
+      return d;
+    };
+    // Swept vessel rows: the hull on its backup poses (held at the last one once it has
+    // stopped) against the vessel on its constant-velocity track, over at least the
+    // prediction horizon; the vessel's motion is inside the distance then.
+    const bool swept_v = P.swept_stop && P.swept_vessels;
+    for (int i = 0; i < n_vessels; ++i) {
+      const VesselState& v = vessels[i];
+      Hit hv{};
+      const double d = disc_hit(b.x, b.y, c, s, v.x, v.y, v.radius, hv);
+      if (d > P.vessel_range) continue;
+      if (swept_v) {
+        const int m = static_cast<int>(std::ceil(std::max(sweep_T, P.horizon) / 0.1 - 1e-9));
+        int jbest = 0;
+        for (int q = 1; q <= m; ++q) {
+          const double tq = std::min(q * 0.1, 8.0);
+          const int j = sweep_ds > 0.0 ? std::min(n_poses - 1, static_cast<int>(std::lround(tq / sweep_ds))) : 0;
+          const Pose& pj = poses[static_cast<size_t>(j)];
+          Hit hq{};
+          disc_hit(pj.x, pj.y, pj.c, pj.s, v.x + v.vx * tq, v.y + v.vy * tq, v.radius, hq);
+          if (hq.d < hv.d) {
+            hv = hq;
+            jbest = j;
+          }
+        }
+        hv = to_now(hv, jbest);
+      }
+      vh.push_back(VHit{hv, c * v.vx + s * v.vy, -s * v.vx + c * v.vy, d});
     }
     std::sort(vh.begin(), vh.end(), [](const VHit& a, const VHit& bb) { return a.hit.d < bb.hit.d; });
     const size_t nv = std::min(vh.size(), static_cast<size_t>(P.max_vessels));
-    for (size_t i = 0; i < nv; ++i) add_barrier(vh[i].hit, vh[i].vbx, vh[i].vby, ConstraintKind::Vessel);
+    for (size_t i = 0; i < nv; ++i) {
+      if (swept_v) add_static(vh[i].hit, ConstraintKind::Vessel);
+      else add_barrier(vh[i].hit, vh[i].vbx, vh[i].vby, ConstraintKind::Vessel);
+    }
   }
 
   // ---- map boundary: the centre must stay within the cell-centre extent (the
-  // simulator's out-of-bounds test), kept by the two nearest edges in range.
+  // simulator's out-of-bounds test), kept by the two nearest edges in range (over the
+  // swept poses).
   {
     const double ex0 = g.cx(0), ex1 = g.cx(g.nx - 1), ey0 = g.cy(0), ey1 = g.cy(g.ny - 1);
-    struct Edge { double d, nwx, nwy; };
-    Edge edges[4] = {{b.x - ex0, -1.0, 0.0}, {ex1 - b.x, 1.0, 0.0}, {b.y - ey0, 0.0, -1.0}, {ey1 - b.y, 0.0, 1.0}};
+    struct Edge { double d, nwx, nwy; int j; };
+    Edge edges[4] = {{kInf, -1.0, 0.0, 0}, {kInf, 1.0, 0.0, 0}, {kInf, 0.0, -1.0, 0}, {kInf, 0.0, 1.0, 0}};
+    for (int j = 0; j < n_poses; ++j) {
+      const Pose& pj = poses[static_cast<size_t>(j)];
+      const double de[4] = {pj.x - ex0, ex1 - pj.x, pj.y - ey0, ey1 - pj.y};
+      for (int e = 0; e < 4; ++e)
+        if (de[e] < edges[e].d) {
+          edges[e].d = de[e];
+          edges[e].j = j;
+        }
+    }
     std::sort(edges, edges + 4, [](const Edge& a, const Edge& bb) { return a.d < bb.d; });
     for (int i = 0; i < 2; ++i) {
       if (edges[i].d > P.sense_range) continue;
       Hit he{};
       he.d = std::max(edges[i].d, 0.0);
-      he.cx = 0.0;
-      he.cy = 0.0;
+      const Pose& pj = poses[static_cast<size_t>(edges[i].j)];
+      const double wx = pj.x - b.x, wy = pj.y - b.y;
+      he.cx = c * wx + s * wy;
+      he.cy = -s * wx + c * wy;
       // A point beyond the edge along its outward normal, in the body frame.
       const double nbx = c * edges[i].nwx + s * edges[i].nwy, nby = -s * edges[i].nwx + c * edges[i].nwy;
-      he.qx = nbx * std::max(he.d, 1e-3);
-      he.qy = nby * std::max(he.d, 1e-3);
-      add_barrier(he, 0.0, 0.0, ConstraintKind::Boundary);
+      he.qx = he.cx + nbx * std::max(he.d, 1e-3);
+      he.qy = he.cy + nby * std::max(he.d, 1e-3);
+      add_static(he, ConstraintKind::Boundary);
     }
   }
 
@@ -433,6 +650,11 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       const bool starboard = bearing < 0.0 && bearing >= -1.9634954084936207;  // 112.5 deg
       if (head_on || starboard) give = true;
     }
+    // The rule yields where it would forbid the only escape: it is kept only if the
+    // other rows (and the box) leave a command with a_w <= 0 (P.give_way_yields).
+    if (give && P.give_way_yields &&
+        !feasible_2d(out, P.backup_credit ? a_b0 : 0.0, P.backup_credit ? a_b1 : 0.0, true))
+      give = false;
     if (give) out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN());
   }
 }
@@ -461,7 +683,7 @@ ContactPrediction SafetyConstraints::predict(const SimState& st, const VesselSta
   const double res = g.resolution;
   const bool afloat = model_->depth(b.x, b.y) >= robot_.float_depth();
   const double dvx = afloat ? st.current_x : 0.0, dvy = afloat ? st.current_y : 0.0;
-  const std::uint8_t ground_bit = static_cast<std::uint8_t>(2 << mode_for_hazards(st.mode));
+  const std::uint8_t ground_mask = grounding_mask(st.mode);
   ContactPrediction out;
   out.t_collision = kInf;
   out.t_grounding = kInf;
@@ -476,7 +698,7 @@ ContactPrediction SafetyConstraints::predict(const SimState& st, const VesselSta
   auto hazard_under = [&](double px, double py) {
     const Cell cc = model_->clamp_cell(px, py);
     const std::uint8_t hz = hazard_(cc.iy, cc.ix);
-    return (hz & 1) || (hz & ground_bit);
+    return (hz & 1) || (hz & ground_mask) == ground_mask;
   };
   for (int k = 1; k <= n; ++k) {
     const double tk = k * dt;

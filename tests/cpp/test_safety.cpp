@@ -106,32 +106,105 @@ TEST(SafetyConstraints, BrakingDistanceTightensTheRowWhenApproaching) {
   EnvCore env = make_env(t);
   auto obs = obs_buf();
   env.reset(8.0, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  SafetyParams old_rows;
+  old_rows.swept_stop = false;
   SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
-  ConstraintSet rest;
-  sc.build(env, rest);
+  SafetyConstraints sc_old(env.sim().terrain_model(), RobotParams(), old_rows);
   // Drive towards the wall for a second, then compare the rows.
   for (int k = 0; k < 20; ++k) env.step(1.0, 0.0, -1, obs.data());
   const SimState st = env.sim().state();
   ASSERT_GT(st.body.u, 0.5);
-  ConstraintSet moving;
-  sc.build(env, moving);
-  // The forward-speed limit from the obstacle row at the new distance, with and without
-  // the braking distance u^2 / (2 brake_ground).
-  double d = std::numeric_limits<double>::infinity();
-  double b_ahead = 0.0, a_ahead = 0.0;
-  for (int i = 0; i < moving.size(); ++i)
-    if (moving.kind[i] == 0 && moving.distance[i] < d) {
-      d = moving.distance[i];
-      b_ahead = moving.b[i];
-      a_ahead = moving.A[2 * i];
-    }
-  ASSERT_TRUE(std::isfinite(d));
+  ASSERT_LT(std::fabs(st.body.r), 1e-3);
+  auto ahead = [&](const SafetyConstraints& b, double& d, double& bb, double& a0) {
+    ConstraintSet cs;
+    b.build(env, cs);
+    d = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < cs.size(); ++i)
+      if (cs.kind[i] == 0 && cs.distance[i] < d) {
+        d = cs.distance[i];
+        bb = cs.b[i];
+        a0 = cs.A[2 * i];
+      }
+  };
+  const SafetyParams p;
   const double u = st.body.u;
-  const double expected_b = SafetyParams().gamma * (d - SafetyParams().margin - u * u / (2.0 * SafetyParams().brake_ground));
-  // Rows are normalised (|A_i| = 1); the forward-speed limit at a_w = 0, b / A_i0, is
-  // not: gamma h / (n_x v_s) with n = +x (the wall is ahead) and v_s = 1.5 m/s.
-  ASSERT_GT(a_ahead, 0.5);
-  EXPECT_NEAR(b_ahead / a_ahead, expected_b / 1.5, 0.02);
+  // The bow (L/2 = 0.25 m ahead of the centre) to the wall face at x = 12 m now.
+  const double gap = 12.0 - (st.body.x + 0.25);
+  // Swept rows: the smallest distance over the braking poses is the gap minus the surge
+  // stopping distance u^2 / (2 brake_ground), and the row's forward-speed limit at a_w =
+  // 0 is gamma (d_sweep - margin) / (n_x v_s), n = +x, v_s = 1.5 m/s (rows are
+  // normalised, the ratio b / A_0 is not), relative to the stop command a_b = 0.
+  double d, bb = 0.0, a0 = 0.0;
+  ahead(sc, d, bb, a0);
+  ASSERT_TRUE(std::isfinite(d));
+  EXPECT_NEAR(d, gap - u * u / (2.0 * p.brake_ground), 1e-3);
+  ASSERT_GT(a0, 0.5);
+  EXPECT_NEAR(bb / a0, p.gamma * (d - p.margin) / 1.5, 1e-9);
+  // The rows before issue #10: the distance now, less the same stopping distance in h.
+  double d_old, bb_old = 0.0, a0_old = 0.0;
+  ahead(sc_old, d_old, bb_old, a0_old);
+  EXPECT_NEAR(d_old, gap, 1e-3);
+  ASSERT_GT(a0_old, 0.5);
+  EXPECT_NEAR(bb_old / a0_old, p.gamma * (d_old - p.margin - u * u / (2.0 * p.brake_ground)) / 1.5, 0.02);
+}
+
+TEST(SafetyConstraints, SweptRowsAfloatNeverContradict) {
+  // Deep water (2 m) with a pocket of obstacle cells: walls at x in [12, 12.5) and along
+  // y in [12, 12.5) and [7.5, 8). Afloat states moving in the pocket with surge, sway and
+  // yaw (seeded draws): whenever the swept stopping region is clear (every static row's
+  // distance >= margin, h >= 0), the stop command a = 0 meets every row (and with
+  // backup_credit the backup command, full reverse against the surge, no turn), so the
+  // rows never contradict each other; the old rows (the hull now, 1-D stopping
+  // distance) do contradict in some of these states.
+  GridU8 o = GridU8::Zero(kN, kN);
+  o.col(24).setOnes();
+  o.row(24).setOnes();
+  o.row(15).setOnes();
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand, o);
+  auto tm = std::make_shared<const TerrainModel>(t);
+  SafetyConstraints sc(tm, RobotParams());
+  SafetyParams old_p;
+  old_p.swept_stop = false;
+  SafetyConstraints sc_old(tm, RobotParams(), old_p);
+  SafetyParams credit_p;
+  credit_p.backup_credit = true;
+  SafetyConstraints sc_credit(tm, RobotParams(), credit_p);
+  int clear = 0, old_contradict = 0;
+  std::uint64_t z = 12345;
+  auto uni = [&z](double lo, double hi) {
+    z = z * 6364136223846793005ULL + 1442695040888963407ULL;
+    return lo + (hi - lo) * static_cast<double>(z >> 11) / 9007199254740992.0;
+  };
+  for (int k = 0; k < 2000; ++k) {
+    SimState st;
+    st.body.x = uni(9.0, 11.4);
+    st.body.y = uni(8.6, 11.4);
+    st.body.yaw = uni(-3.14159, 3.14159);
+    st.body.u = uni(-0.3, 0.5);
+    st.body.v = uni(-0.2, 0.2);
+    st.body.r = uni(-0.6, 0.6);
+    st.v_ref = st.body.u * 1.5 / 0.46;
+    st.mode.mode = st.mode.target = Mode::Water;
+    ConstraintSet cs, old, credit;
+    sc.build(st, nullptr, 0, 0, cs);
+    sc_credit.build(st, nullptr, 0, 0, credit);
+    sc_old.build(st, nullptr, 0, 0, old);
+    bool ok = true;
+    for (int i = 0; i < cs.size(); ++i)
+      if (cs.kind[i] == static_cast<std::uint8_t>(ConstraintKind::Obstacle) && !(cs.distance[i] >= SafetyParams().margin)) ok = false;
+    if (!ok) continue;
+    ++clear;
+    const double ab = std::fabs(st.body.u) > 1e-3 ? (st.body.u > 0.0 ? -1.0 : 1.0) : 0.0;
+    EXPECT_TRUE(satisfies(cs, 0.0, 0.0, 1e-9)) << "state " << k;
+    EXPECT_TRUE(satisfies(credit, ab, 0.0, 1e-9)) << "state " << k;
+    // Old rows: is any command in the box feasible? (grid search)
+    bool any = false;
+    for (int i = 0; i <= 40 && !any; ++i)
+      for (int j = 0; j <= 40 && !any; ++j) any = satisfies(old, -1.0 + 0.05 * i, -1.0 + 0.05 * j, 0.0);
+    old_contradict += !any;
+  }
+  EXPECT_GT(clear, 500);
+  EXPECT_GT(old_contradict, 0);
 }
 
 TEST(SafetyConstraints, BoundaryRowsNearTheMapEdge) {
@@ -159,15 +232,101 @@ TEST(SafetyConstraints, SteepShoreAndMudShallowsAreHazards) {
   // Column 20 is shallows (depth 0.05 < draft); its slope (to the 0.45 m step) is lethal.
   EXPECT_TRUE(sc.hazard(10, 21) & 1);
   EXPECT_FALSE(sc.hazard(10, 5) & 1);  // deep water: no ground hazard
-  // Mud: flat shallows are a grounding hazard in water mode (mu eta_w - f_r = 0.25 * 0.5 -
-  // 0.18 < 0) but not in land mode (0.25 - 0.18 > 0 on a flat bed).
+  // Mud under water is wet soil: flat shallows are a grounding hazard in water mode
+  // (belts slack, no fin gain: 0.25 x 0.5 - 0.18 < 0) and in land mode (wet soil x 0.5:
+  // 0.25 x 0.5 - 0.18 < 0) but not in transition mode (fins on tensioned belts: 0.25 x
+  // 0.85 x 1.48 - 0.18 = 0.13 > 0), so no shore cell either.
   GridD zm = GridD::Constant(kN, kN, -0.05);
   auto tm = terrain(zm, MaterialId::Mud);
   EnvCore envm = make_env(tm);
   SafetyConstraints scm(envm.sim().terrain_model(), RobotParams());
   EXPECT_TRUE(scm.hazard(10, 10) & (2 << 0));
-  EXPECT_FALSE(scm.hazard(10, 10) & (2 << 2));
+  EXPECT_FALSE(scm.hazard(10, 10) & (2 << 1));
+  EXPECT_TRUE(scm.hazard(10, 10) & (2 << 2));
   EXPECT_FALSE(scm.hazard(10, 10) & 1);
+}
+
+namespace {
+// A plane rising along +x at `deg` degrees, under water (level 0) up to x = 10 m:
+// column 20 (x in [10, 10.5)) at -0.09 m is shallows (0 < depth < draft 0.095 m), the
+// columns before it afloat or deeper.
+GridD ramp(double deg) {
+  const double g = std::tan(deg * 3.14159265358979323846 / 180.0);
+  GridD z(kN, kN);
+  for (int ix = 0; ix < kN; ++ix) z.col(ix).setConstant(-0.09 + g * kRes * (ix - 20));
+  return z;
+}
+constexpr std::uint8_t kWaterBit = 2 << 0, kTransitionBit = 2 << 1, kLandBit = 2 << 2;
+}  // namespace
+
+TEST(SafetyConstraints, SubmergedMudBankClimbableInTransitionModeOnly) {
+  // Limits on wet mud (hand-computed from the material table, mu 0.25, f_r 0.18, fin gain
+  // 1.48, and the preset modes): transition atan(0.25 x 0.85 x 1.48 - 0.18) = 7.66 deg;
+  // water and land: 0.25 x 0.5 - 0.18 < 0, nothing.
+  auto t = terrain(ramp(6.0), MaterialId::Mud);
+  EnvCore env = make_env(t);
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  const std::uint8_t hz = sc.hazard(10, 20);
+  EXPECT_FALSE(hz & 1) << "a 6 deg submerged mud bank is climbable (transition mode): no shore cell";
+  EXPECT_FALSE(hz & kTransitionBit) << "not a grounding hazard for transition mode";
+  EXPECT_TRUE(hz & kWaterBit);
+  EXPECT_TRUE(hz & kLandBit);
+  // Past the transition limit no mode climbs it: a shore cell.
+  auto t9 = terrain(ramp(9.0), MaterialId::Mud);
+  EnvCore env9 = make_env(t9);
+  SafetyConstraints sc9(env9.sim().terrain_model(), RobotParams());
+  EXPECT_TRUE(sc9.hazard(10, 20) & 1);
+
+  // The rows of a robot afloat, its bow 0.25 m before the bank, heading up it: no terrain row
+  // (grounding rows use the cells no mode climbs).
+  auto obs = obs_buf();
+  env.reset(9.5, 10.0, 0.0, 1, 18.0, 10.0, 1, obs.data());
+  ConstraintSet cs;
+  sc.build(env, cs);
+  EXPECT_EQ(count_kind(cs, ConstraintKind::Shore), 0);
+  EXPECT_EQ(count_kind(cs, ConstraintKind::Grounding), 0);
+  // predict() uses the mode: driving up the bank grounds in water and land mode, not in
+  // transition mode (or while reconfiguring from water to transition).
+  SimState st = env.sim().state();
+  auto grounding_in = [&](Mode mode, Mode target) {
+    st.mode.mode = mode;
+    st.mode.target = target;
+    return std::isfinite(sc.predict(st, nullptr, 0, 1.0, 0.0).t_grounding);
+  };
+  EXPECT_FALSE(grounding_in(Mode::Transition, Mode::Transition));
+  EXPECT_FALSE(grounding_in(Mode::Water, Mode::Transition));
+  EXPECT_TRUE(grounding_in(Mode::Water, Mode::Water));
+  EXPECT_TRUE(grounding_in(Mode::Land, Mode::Land));
+}
+
+TEST(SafetyConstraints, WetSandShallowsTooSteepForLandMode) {
+  // Wet sand (mu 0.65, f_r 0.08, fin gain 1.17, saturated) under water: land mode's
+  // traction is halved, atan(0.65 x 0.5 - 0.08) = 13.8 deg; transition mode climbs
+  // atan(0.65 x 0.85 x 1.17 - 0.08) = 29.5 deg. A 15 deg slope in the shallows:
+  auto t = terrain(ramp(15.0), MaterialId::WetSand);
+  EnvCore env = make_env(t);
+  SafetyConstraints sc(env.sim().terrain_model(), RobotParams());
+  const std::uint8_t hz = sc.hazard(10, 20);
+  EXPECT_TRUE(hz & kLandBit) << "15 deg of wet sand in the shallows is a grounding hazard for land mode";
+  EXPECT_FALSE(hz & kTransitionBit);
+  EXPECT_TRUE(hz & kWaterBit);  // belts slack: 0.65 x 0.5 too
+  EXPECT_FALSE(hz & 1);
+  // The dry saturated sand above the water line is wet too: 15 deg is below transition's
+  // 29.5 deg, no shore cell; 31 deg is beyond every mode.
+  EXPECT_FALSE(sc.hazard(10, 25) & 1);
+  auto t31 = terrain(ramp(31.0), MaterialId::WetSand);
+  EnvCore env31 = make_env(t31);
+  SafetyConstraints sc31(env31.sim().terrain_model(), RobotParams());
+  EXPECT_TRUE(sc31.hazard(10, 25) & 1);
+  // A land-mode robot afloat before the slope predicts grounding driving onto it (the
+  // old rule, mu - f_r with land traction 1, allowed 29.7 deg); transition mode does not.
+  auto obs = obs_buf();
+  env.reset(9.5, 10.0, 0.0, 2, 18.0, 10.0, 1, obs.data());
+  SimState st = env.sim().state();
+  st.mode.mode = st.mode.target = Mode::Land;
+  EXPECT_TRUE(std::isfinite(sc.predict(st, nullptr, 0, 1.0, 0.0).t_grounding));
+  st.mode.mode = st.mode.target = Mode::Transition;
+  EXPECT_FALSE(std::isfinite(sc.predict(st, nullptr, 0, 1.0, 0.0).t_grounding));
 }
 
 TEST(SafetyConstraints, ShoreRowsAppearBeforeTheShore) {
@@ -264,6 +423,45 @@ TEST(SafetyConstraints, GiveWayOnlyWhenTheClosestApproachIsNear) {
   EXPECT_EQ(give_way_rows(12.0), 1);  // 7 m: tcpa 5.0 s
 }
 
+TEST(SafetyConstraints, GiveWayYieldsWhereItWouldForbidTheOnlyEscape) {
+  // A head-on vessel (5 m ahead, 1 m/s: closest approach in 5 s) calls for the give-way
+  // row a_w <= 0. An obstacle cell 0.08 m off the starboard bow corner (inside the 0.12 m
+  // margin) makes its row demand a turn to port, a_w >= 0.04 / (k c_x w_s) > 0 (n = -y,
+  // hull point c = (0.25, -0.21)): with the rule no command is left, so the rule yields;
+  // with give_way_yields = false both rows are there (and contradict).
+  GridU8 o = GridU8::Zero(kN, kN);
+  o(18, 10) = 1;  // x in [5, 5.5), y in [9, 9.5)
+  auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand, o);
+  auto obs = obs_buf();
+  SafetyParams strict;
+  strict.give_way_yields = false;
+  auto tmod = std::make_shared<const TerrainModel>(t);
+  SafetyConstraints sc(tmod, RobotParams()), sc_strict(tmod, RobotParams(), strict);
+  auto rows = [&](const SafetyConstraints& b, double y) {
+    EnvCore env = make_env(t);
+    env.set_vessels({VesselSpec::line(10.0, y, 3.14159265358979, 1.0, 1.0)});
+    env.reset(5.0, y, 0.0, 0, 18.0, y, 1, obs.data());
+    ConstraintSet cs;
+    b.build(env.sim().state(), env.sim().vessel_states().data(), 1, env.domain_at(5.0, y), cs);
+    return cs;
+  };
+  const ConstraintSet yielded = rows(sc, 9.79), strict_rows = rows(sc_strict, 9.79);
+  ASSERT_GE(count_kind(strict_rows, ConstraintKind::Obstacle), 1);
+  EXPECT_EQ(count_kind(strict_rows, ConstraintKind::GiveWay), 1);
+  EXPECT_EQ(count_kind(yielded, ConstraintKind::GiveWay), 0);
+  // The escape is a turn to port: allowed by the yielded rows, not by the strict ones.
+  bool port_ok = false, strict_ok = false;
+  for (int i = 0; i <= 40; ++i)
+    for (int j = 0; j <= 40; ++j) {
+      port_ok |= satisfies(yielded, -1.0 + 0.05 * i, -1.0 + 0.05 * j);
+      strict_ok |= satisfies(strict_rows, -1.0 + 0.05 * i, -1.0 + 0.05 * j);
+    }
+  EXPECT_TRUE(port_ok);
+  EXPECT_FALSE(strict_ok);
+  // Clear of the obstacle (1 m farther to port) the rule stays.
+  EXPECT_EQ(count_kind(rows(sc, 10.79), ConstraintKind::GiveWay), 1);
+}
+
 TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {
   auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand);
   auto obs = obs_buf();
@@ -286,11 +484,26 @@ TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {
   };
   ASSERT_TRUE(std::isfinite(vessel_limit(still)));
   // Bow at 5.25, disc edge at 8.25: d = 3 m; at rest the row is k v_s a_v <= gamma (d -
-  // margin); with the vessel approaching at 1 m/s, gamma (d - margin - 1^2 / (2
-  // brake_water)) - 1 (the belt reference is 0 at rest: no reference lag).
+  // margin) for the still vessel.
   const double r = vessel_limit(coming) / vessel_limit(still);
-  EXPECT_NEAR(r, (p.gamma * (3.0 - p.margin - 1.0 / (2.0 * p.brake_water)) - 1.0) / (p.gamma * (3.0 - p.margin)), 1e-9);
+  // Swept vessel rows (default): the robot at rest stays put, the vessel comes 1 m/s x
+  // horizon 2 s = 2 m closer, so the distance in the row is 3 - 2 = 1 m; the vessel's
+  // motion is inside it.
+  EXPECT_NEAR(r, (p.gamma * (3.0 - p.horizon * 1.0 - p.margin)) / (p.gamma * (3.0 - p.margin)), 1e-9);
   EXPECT_GT(vessel_limit(still), 0.0);
+  // The rows at the hull now (swept_vessels = false): gamma (d - margin - 1^2 / (2
+  // brake_water)) - 1 (the belt reference is 0 at rest: no reference lag).
+  SafetyParams q;
+  q.swept_vessels = false;
+  SafetyConstraints sc_now(std::make_shared<const TerrainModel>(t), RobotParams(), q);
+  env.set_vessels({VesselSpec::line(8.25 + 1.0, 10.0, 0.0, 0.0, 1.0)});
+  env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+  sc_now.build(env.sim().state(), env.sim().vessel_states().data(), 1, 0, still);
+  env.set_vessels({VesselSpec::line(8.25 + 1.0, 10.0, 3.14159265358979, 1.0, 1.0)});
+  env.reset(5.0, 10.0, 0.0, 0, 18.0, 10.0, 1, obs.data());
+  sc_now.build(env.sim().state(), env.sim().vessel_states().data(), 1, 0, coming);
+  const double r_now = vessel_limit(coming) / vessel_limit(still);
+  EXPECT_NEAR(r_now, (p.gamma * (3.0 - p.margin - 1.0 / (2.0 * p.brake_water)) - 1.0) / (p.gamma * (3.0 - p.margin)), 1e-9);
 }
 
 TEST(SafetyConstraints, SwimSpeedIsTheSteadyStateOfThrustAndDrag) {

@@ -29,11 +29,20 @@
 ///    stops (afloat it decays with tau_sway = (m + Y_vdot) / Y_v = 1.7 s; 0 on the ground);
 ///    afloat the yaw part of the approach decays the same way, with tau_yaw =
 ///    (I_z + N_rdot) / N_r = 2.1 s.
-///  - vessel: the same against a vessel's disc, with the vessel's velocity.
+///    With swept_stop (the default) the static rows (obstacle, shore, grounding, boundary)
+///    are built on the swept stopping region instead: the hull's poses under a backup
+///    command a_b (stop on the ground, full reverse afloat) until it stops; d the smallest
+///    hull-to-hazard distance over them, c and n at that pose taken into the body frame
+///    now, and the row k [n_x v_s a_v + (n_y c_x - n_x c_y) w_s a_w] <= gamma (d - margin):
+///    the stop command meets every static row while the region is clear (backup_credit:
+///    the rows referenced to a_b instead, k A (a - a_b) <= gamma (d - margin)).
+///  - vessel: the same against a vessel's disc, with the vessel's velocity (swept_vessels:
+///    the backup poses against the vessel's constant-velocity track, over >= horizon).
 ///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
 ///  - give_way: in water, a vessel on a collision course head-on or crossing from
 ///    starboard, with the closest approach within give_way_tcpa, forbids turning to port:
-///    a_w <= 0 (COLREGs rules 14 and 15).
+///    a_w <= 0 (COLREGs rules 14 and 15); with give_way_yields it is left out where the
+///    other rows leave no command with a_w <= 0.
 /// Hazards are clustered by bearing: one row per angular sector around the robot (the
 /// sector's nearest hazard of each kind).
 
@@ -76,6 +85,21 @@ struct SafetyParams {
   /// of a comfort row (stability, give-way), a terrain row (shore, grounding) 9 times.
   double priority_collision = 10.0;
   double priority_terrain = 3.0;
+  /// Static hazards (obstacle, shore, grounding, map edge) get rows on the swept stopping
+  /// region: the hull's poses while it follows the backup command (brake on the ground,
+  /// reverse paddling afloat) until it stops; false: the nearest points of the hull now
+  /// and the 1-D stopping distance d_brake (the rows before issue #10).
+  bool swept_stop = true;
+  /// With swept_stop: vessel rows on the same backup poses against each vessel's
+  /// constant-velocity track, over at least `horizon` (the vessel's motion inside the
+  /// distance); false: the rows at the hull now with the closing speed in d_brake.
+  bool swept_vessels = true;
+  /// With swept_stop: reference the swept rows to the backup command a_b (k A (a - a_b)
+  /// <= gamma h: the reverse thrust afloat is credited) instead of the stop command 0
+  /// (k A a <= gamma h, the default). Both leave a common feasible command while every
+  /// swept region is clear; crediting a_b let the adversarial policy keep full forward
+  /// thrust near obstacles afloat (2 collisions in 1000 water episodes, 0 without).
+  bool backup_credit = false;
   int max_vessels = 4;           ///< nearest vessels that get a barrier row
   double vessel_range = 12.0;    ///< vessels farther than this (hull to disc, m) get no row
   // Shoreline stability.
@@ -94,6 +118,9 @@ struct SafetyParams {
   double give_way_tcpa = 6.0;
   double give_way_cpa = 3.0;     ///< ... and closer than this beyond both radii (m)
   double head_on_angle = 0.39269908169872414;  ///< head-on: bearing and reciprocal course within this (rad, 22.5 deg)
+  /// The give-way row yields where it would forbid the only escape: it is left out when
+  /// the other rows and the box leave no command with a_w <= 0.
+  bool give_way_yields = true;
   // Box limits on the normalised command.
   std::array<double, 2> lo = {-1.0, -1.0};  ///< lower bounds of (a_v, a_w)
   std::array<double, 2> hi = {1.0, 1.0};    ///< upper bounds of (a_v, a_w)
@@ -144,12 +171,16 @@ struct ContactPrediction {
 
 /// @brief Builds the rows for environments on one terrain.
 ///
-/// The hazard grids are derived once from the terrain at construction: "shore" cells
-/// bear the robot on the ground (depth < float depth) with a slope at or above the
-/// material's climbable slope atan(mu - f_r) (the cost map's lethal slope); "grounding"
-/// cells are shallows (0 < depth < float depth) the robot cannot climb in a given mode,
-/// slope >= atan(mu eta_traction - f_r) (or mu eta_traction <= f_r). Grounding rows use
-/// the best-traction mode's cells (no mode climbs them); predict() the current mode's. Obstacles come from
+/// The hazard grids are derived once from the terrain at construction, with each mode's
+/// traction on each cell's ground exactly as the dynamics apply it (ModeConfig::traction:
+/// the material's fin gain, wet soil where the material is saturated or the cell under
+/// water): "shore" cells bear the robot on the ground (depth < float depth) with a slope
+/// no mode climbs, theta >= climbable_slope(material, depth, modes) (the cost map's lethal
+/// slope); "grounding" cells of a mode are shallows (0 < depth < float depth) with
+/// theta >= atan(mu traction_k - f_r) (or mu traction_k <= f_r). Grounding rows use the
+/// cells no mode climbs (every mode's bit: those are shore cells too); predict() the
+/// cells that ground both the current mode and the target of a reconfiguration.
+/// Obstacles come from
 /// the terrain's obstacle mask, vessels from the simulator. Thread safety: build() and
 /// predict() are const and may run concurrently.
 class SafetyConstraints {
@@ -183,7 +214,7 @@ class SafetyConstraints {
   struct Hit { double d; double cx, cy, qx, qy; };  // body-frame nearest points
   void hull_cell_distance(double px, double py, double c, double s, double qx0, double qy0, double h,
                           Hit& out) const;
-  int mode_for_hazards(const ModeState& m) const;
+  std::uint8_t grounding_mask(const ModeState& m) const;
 
   std::shared_ptr<const TerrainModel> model_;
   RobotParams robot_;
@@ -191,7 +222,6 @@ class SafetyConstraints {
   GridU8 hazard_;
   std::array<double, 3> swim_speed_{};
   std::array<double, 3> swim_turn_{};
-  int best_traction_mode_ = 2;
 };
 
 }  // namespace cdhssrl
