@@ -33,7 +33,7 @@ $(STAMPS)/venv: pyproject.toml | $(STAMPS)/system
 	  || $(PIP) install -q $(FIND_LINKS) torch==$(TORCH_VERSION)
 	$(PIP) install -q $(FIND_LINKS) "scikit-build-core>=0.10" "pybind11>=2.12" "numpy>=1.24" \
 	  "matplotlib>=3.7" "pillow>=9" "pyyaml>=6" "gymnasium>=0.29" "osqp>=1.0" \
-	  "pytest>=7" "hypothesis>=6" "stable-baselines3>=2.3" "tensorboard>=2.14"
+	  "pytest>=7" "hypothesis>=6" "stable-baselines3>=2.3" "tensorboard>=2.14" "ray>=2.9"
 	@touch $@
 
 # The package, built once in build/dev with the C++ units on, so ctest reuses the build.
