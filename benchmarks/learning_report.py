@@ -56,7 +56,7 @@ def _curve(root: Path, methods: list[str], out: Path) -> Path:
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_title("crossdomain (mixed), ode, quick preset: mean and 95 % band over seeds")
+    ax.set_title("crossdomain mixed, ode, quick: mean, 95 % band over seeds", fontsize=10)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "learning_curve.png"
     fig.tight_layout()
