@@ -239,24 +239,6 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _episode_map(log: Any) -> tuple[Any, Any, Any]:
-    """The domain grid, extent and obstacles of a logged episode's world (rebuilt from its id)."""
-    from .envs.navigation import NavigationEnv
-
-    info = log.extra.get("env")
-    if not isinstance(info, dict):
-        return None, None, None
-    env = NavigationEnv(info["benchmark"], task=info.get("task"), dynamics=info.get("dynamics", "ode"),
-                        split="test", **dict(info.get("env") or {}))
-    try:
-        env.reset(options={"episode": int(log.episode)})
-        spec = env.spec_
-        obstacles = getattr(spec.terrain, "obstacles", None)
-        return spec.costmap.domain, spec.terrain.extent, obstacles
-    finally:
-        env.close()
-
-
 def _cmd_render(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -278,11 +260,13 @@ def _cmd_render(args: argparse.Namespace) -> int:
     bad = [k for k in idx if not 0 <= k < len(logs)]
     if bad:
         raise ValueError(f"episodes: indices {bad} out of range; {path} holds {len(logs)} episodes (0..{len(logs) - 1})")
+    from .envs.episode_map import episode_map
+
     out = Path(args.out)
     written = []
     for k in idx:
         log = logs[k]
-        domain, extent, obstacles = (None, None, None) if args.no_map else _episode_map(log)
+        domain, extent, obstacles = (None, None, None) if args.no_map else episode_map(log)
         if domain is not None and obstacles is not None and getattr(obstacles, "shape", None) != domain.shape:
             obstacles = None
         name = f"{log.benchmark} {log.task} episode {log.episode}"

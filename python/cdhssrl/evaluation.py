@@ -126,26 +126,24 @@ def evaluate(
     else:
         raise TypeError("controller_factory: expected a callable or a Controller, got "
                         f"{type(controller_factory).__name__}")
-    env = NavigationEnv(benchmark, dynamics=dynamics, split="test" if split == "all" else split, **env_kwargs)
-    logs: list[EpisodeLog] = []
-    try:
-        for ep in ids[:n]:
-            obs, _ = env.reset(seed=_episode_seed(seed, int(ep)), options={"episode": int(ep)})
-            controller.reset(env)
-            stall = _Stall(stall_steps)
-            while True:
-                obs, _, terminated, truncated, info = env.step(controller.act(obs))
-                if terminated or truncated:
-                    break
-                if stall.stalled(info):
-                    info = {"episode_log": env.episode_log()}
-                    break
-            log = info["episode_log"]
-            log.extra["split"] = split_of(int(ep))
-            logs.append(log)
-    finally:
-        env.close()
-    return logs
+    return _evaluate_agent(_ControllerPolicy(controller), benchmark, ids[:n], split, seed, dynamics, env_kwargs,
+                           stall_steps)
+
+
+class _ControllerPolicy:
+    """A :class:`Controller` behind the agent's evaluation interface (bound after each reset)."""
+
+    def __init__(self, controller: Controller) -> None:
+        self.controller = controller
+
+    def wrap_env(self, env: Any) -> Any:
+        return env
+
+    def bind(self, env: Any) -> None:
+        self.controller.reset(env)
+
+    def predict(self, obs: Any, info: Any = None, state: Any = None, deterministic: bool = True) -> tuple[Any, Any]:
+        return self.controller.act(obs), None
 
 
 class _Stall:

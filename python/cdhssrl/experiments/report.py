@@ -254,27 +254,6 @@ def _mean_ci(r: dict[str, Any], k: str) -> tuple[float, float]:
     return float(v[0]), float(v[1]) if math.isfinite(v[1]) else 0.0
 
 
-def _episode_map(log: Any) -> tuple[Any, Any, Any]:
-    """The domain grid, extent and obstacles of a logged episode's world (rebuilt from its id)."""
-    from ..envs.navigation import NavigationEnv
-
-    info = log.extra.get("env")
-    if not isinstance(info, dict):
-        return None, None, None
-    env = NavigationEnv(info["benchmark"], task=info.get("task"), dynamics=info.get("dynamics", "ode"),
-                        split="test", **dict(info.get("env") or {}))
-    try:
-        env.reset(options={"episode": int(log.episode)})
-        spec = env.spec_
-        obstacles = getattr(spec.terrain, "obstacles", None)
-        domain = spec.costmap.domain
-        if obstacles is not None and getattr(obstacles, "shape", None) != domain.shape:
-            obstacles = None
-        return domain, spec.terrain.extent, obstacles
-    finally:
-        env.close()
-
-
 def _episode_figure(rep: dict[str, Any], kind: str, note: str) -> Any:
     """Figures 6 and 7: one test episode (``figure.episode``, default 0) of the first seed
     of every method under ``figure.condition`` (default: the first), drawn by
@@ -308,7 +287,9 @@ def _episode_figure(rep: dict[str, Any], kind: str, note: str) -> Any:
         fig.suptitle(title, fontsize=9)
         return fig
     if kind == "trajectories":
-        domain, extent, obstacles = _episode_map(logs[0])
+        from ..envs.episode_map import episode_map
+
+        domain, extent, obstacles = episode_map(logs[0])
         return plot_trajectories(logs, domain=domain, extent=extent, obstacles=obstacles, labels=labels, title=title)
     return plot_mode_timeline(logs, labels=labels, title=title)
 
