@@ -14,7 +14,7 @@
    trajectories coloured by mode and mode-over-time figures.
 
 A budget this short cannot show what the method reaches; the shipped checkpoint shows
-the quick preset's result, and docs/benchmarks.md the 5-seed figures.
+the quick preset's result, and docs/benchmarks.md the figures over seeds.
 """
 
 from __future__ import annotations
@@ -160,7 +160,7 @@ def run_demo(out_dir: str | os.PathLike[str] = "out/demo", seed: int = 0, steps:
     lines += ["", f"This run trained for {res.steps} environment steps ({res.wall_time:.0f} s): far too few for "
               "the method to learn the task; it shows the pipeline end to end. The shipped checkpoint is the run "
               "with the best validation SR of the quick-preset experiment (benchmarks/quick_experiment.py); "
-              "docs/benchmarks.md has its 5-seed figures with 95 % intervals."]
+              "docs/benchmarks.md has its figures over seeds with 95 % intervals."]
     if manifest:
         lines += ["", "Shipped checkpoint: `" + str(SHIPPED.name) + "`, made by `" + str(manifest.get("command")) +
                   f"` (seed {manifest.get('seed')}, commit {manifest.get('commit')})."]
