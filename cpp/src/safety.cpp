@@ -281,8 +281,9 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       default: return 1.0;
     }
   };
-  auto add_barrier = [&](const Hit& hit, double qdot_bx, double qdot_by, ConstraintKind kind) {
-    double nx, ny;
+  // Unit normal from the hull point to the hazard point (body frame); at contact, the
+  // direction of the hazard point from the centre.
+  auto unit_normal = [](const Hit& hit, double& nx, double& ny) {
     const double ex = hit.qx - hit.cx, ey = hit.qy - hit.cy;
     const double en = std::hypot(ex, ey);
     if (en > 1e-9) {
@@ -293,6 +294,10 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       nx = r > 1e-9 ? hit.qx / r : 1.0;
       ny = r > 1e-9 ? hit.qy / r : 0.0;
     }
+  };
+  auto add_barrier = [&](const Hit& hit, double qdot_bx, double qdot_by, ConstraintKind kind) {
+    double nx, ny;
+    unit_normal(hit, nx, ny);
     // Measured approach speed of the pair now (hull point velocity from u, v, r), split
     // into the part the command controls (surge and yaw: stopped by braking) and the
     // sway, which no command stops (it decays with the sway time constant afloat).
@@ -430,16 +435,7 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       return;
     }
     double nx, ny;
-    const double ex = hit.qx - hit.cx, ey = hit.qy - hit.cy;
-    const double en = std::hypot(ex, ey);
-    if (en > 1e-9) {
-      nx = ex / en;
-      ny = ey / en;
-    } else {
-      const double r = std::hypot(hit.qx, hit.qy);
-      nx = r > 1e-9 ? hit.qx / r : 1.0;
-      ny = r > 1e-9 ? hit.qy / r : 0.0;
-    }
+    unit_normal(hit, nx, ny);
     const double a0 = kr * nx * vs_;
     const double a1 = kr * (ny * hit.cx - nx * hit.cy) * ws_;
     const double shift = P.backup_credit ? a0 * a_b0 + a1 * a_b1 : 0.0;
