@@ -114,7 +114,8 @@ def test_warmup_takes_options_from_the_rule():
     for _ in range(40):
         m.train_step()
         dom = np.array([e._prev_domain for e in m.venv.unwrapped.envs])  # test-only peek at the true domain
-        assert np.array_equal(m._option, dom)
+        free = m.options.hold == 0  # members not running out a deadlock's replacement option
+        assert np.array_equal(m._option[free], dom[free])
     assert m.hssp.n_updates == 0  # no PPO on the rule's decisions
 
 
@@ -156,6 +157,32 @@ def test_predict_is_a_function_of_obs_info_and_state():
     assert a3["mode"] in (0, 1, 2) and s3[1] == a3["mode"]
     with pytest.raises(ValueError, match="obs"):
         m.predict(np.zeros(3), info, None)
+
+
+def test_predict_leaves_a_stalled_option_for_another_and_explores():
+    _, m = build("cdhssrl", deadlock_steps=3, deadlock_hold=10, deadlock_explore=5)
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    obs, info = env.reset(seed=0, options={"episode": 8})
+    _, state = m.predict(obs, info, None)
+    first = state[1]
+    # three steps in the option's own mode without progress along the plan: a deadlock
+    stalled = dict(info, progress_time=0.0, mode=first)
+    for _ in range(3):
+        act, state = m.predict(obs, stalled, state)
+    assert act["mode"] != first
+    # the exploration after it: stochastic commands although deterministic=True
+    explore_left = state[2]
+    assert explore_left == 4
+    det = m.sac.act(np.asarray(obs, np.float32), deterministic=True,
+                    cond=torch.as_tensor(m._eye[act["mode"]])).astype(np.float32)
+    assert not np.allclose(act["command"], det)
+    # a mode reconfiguration in progress (mode != option) is not a stall
+    _, m2 = build("cdhssrl", deadlock_steps=2)
+    _, s = m2.predict(obs, info, None)
+    reconf = dict(info, progress_time=0.0, mode=(s[1] + 1) % 3)
+    for _ in range(5):
+        a, s = m2.predict(obs, reconf, s)
+    assert s[0].stuck[0] == 0
 
 
 def test_state_dict_roundtrip_is_weights_only_loadable(tmp_path):

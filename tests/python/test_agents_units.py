@@ -150,13 +150,40 @@ def test_option_tracker_reads_info_and_times_out():
         t.reset(i, {"domain": WATER})
     got = [t.step([WATER] * 2, [0, 0], [0, 0], None, np.array([0, 0])) for _ in range(7)]
     assert [g[0] for g in got] == [None, None, "timeout", None, None, "timeout", None]
-    # deadlock (extension): the projection cancelled the command deadlock_steps steps in a row
+    # deadlock (extension): no progress deadlock_steps steps in a row
     t = OptionTracker(0.5, n=1, deadlock_steps=3)
     t.reset(0, {"domain": LAND})
     stuck = [True, True, False, True, True, True, True]
     got = [t.step([LAND], [0], [0], None, np.array([2]), np.array([s]))[0] for s in stuck]
     assert got == [None, None, None, None, None, "deadlock", None]
+    # after a deadlock the next option is held: the threshold and waypoint rules are
+    # suspended for hold_steps steps, a new deadlock still ends it
+    t = OptionTracker(0.5, n=1, deadlock_steps=2, hold_steps=3)
+    t.reset(0, {"domain": LAND})
+    prefer_water = np.array([[0.8, 0.1, 0.1]])  # option 2 is far below the threshold
+    assert t.step([LAND], [0], [0], None, np.array([2]), np.array([True])) == [None]
+    assert t.step([LAND], [0], [0], None, np.array([2]), np.array([True])) == ["deadlock"]
+    got = [t.step([LAND], [w], [0], prefer_water, np.array([1]), np.array([False]))[0] for w in (1, 2, 3)]
+    assert got == [None, None, None]  # held (a waypoint and the threshold would end it)
+    assert t.step([LAND], [4], [0], prefer_water, np.array([1]), np.array([False])) == ["waypoint"]
+    t.reset(0, {"domain": LAND})
+    t.step([LAND], [0], [0], None, np.array([2]), np.array([True]))
+    t.step([LAND], [0], [0], None, np.array([2]), np.array([True]))
+    assert [t.step([LAND], [0], [0], None, np.array([1]), np.array([True]))[0] for _ in range(2)] == [None, "deadlock"]
+    with pytest.raises(ValueError, match="hold_steps"):
+        OptionTracker(0.5, hold_steps=-1)
     with pytest.raises(ValueError, match="max_option_steps"):
         OptionTracker(0.5, max_option_steps=0)
     with pytest.raises(ValueError, match="deadlock_steps"):
         OptionTracker(0.5, deadlock_steps=0)
+
+
+def test_exclude_option_removes_the_stalled_option_and_renormalises():
+    from cdhssrl.agents.options import exclude_option
+
+    p = exclude_option(np.array([0.2, 0.3, 0.5]), 2)
+    np.testing.assert_allclose(p, [0.4, 0.6, 0.0])
+    # no mass left on the others: uniform over them
+    np.testing.assert_allclose(exclude_option(np.array([0.0, 0.0, 1.0]), 2), [0.5, 0.5, 0.0])
+    with pytest.raises(ValueError, match="option"):
+        exclude_option(np.array([0.2, 0.3, 0.5]), 3)

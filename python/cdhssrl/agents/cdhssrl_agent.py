@@ -42,6 +42,7 @@ import dataclasses
 import logging
 import math
 import time
+import zlib
 from collections import deque
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -52,7 +53,7 @@ import torch
 from ..rl import ReplayBuffer, SACLearner, make_generator
 from .base import Agent, AgentConfig, EpisodeTracker, capture_rng, in_range, positive, restore_rng
 from .hssp import HSSP, OptionTransition
-from .options import N_OPTIONS, OPTION_NAMES, OptionTracker, check_threshold
+from .options import N_OPTIONS, OPTION_NAMES, TRANSITION, OptionTracker, check_threshold, exclude_option
 from .registry import register_agent
 
 __all__ = ["ABLATIONS", "CDHSSRL", "CDHSSRLConfig", "METHOD_CLASSES"]
@@ -89,8 +90,14 @@ class CDHSSRLConfig(AgentConfig):
     project_actor: bool = True
     correction_coef: float = 1.0
     rows_kept: int = 8
+    # deadlock rule (extension): no progress along the plan for deadlock_steps steps in the
+    # mode asked for (progress_time < deadlock_progress nominal s per step: 10 % of the
+    # nominal pace at 20 Hz) ends the option; the next excludes the stalled one, runs at
+    # least deadlock_hold steps, and acts stochastically for deadlock_explore steps
     deadlock_steps: int | None = 40
-    deadlock_correction: float = 0.3
+    deadlock_progress: float = 0.005
+    deadlock_hold: int = 100
+    deadlock_explore: int = 40
     # HSSP (PPO on options)
     termination_threshold: float = 0.5
     max_option_steps: int | None = None
@@ -117,7 +124,7 @@ class CDHSSRLConfig(AgentConfig):
                   "hssp_batch", "hssp_epochs", "hssp_minibatch", "usage_window", "torch_threads"):
             if getattr(self, k) < 1:
                 raise ValueError(f"{w}.{k}: expected an integer >= 1, got {getattr(self, k)!r}")
-        for k in ("learning_starts", "warmup_steps", "rows_kept"):
+        for k in ("learning_starts", "warmup_steps", "rows_kept", "deadlock_hold", "deadlock_explore"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{w}.{k}: expected an integer >= 0, got {getattr(self, k)!r}")
         for k in ("train_max_steps", "max_option_steps", "deadlock_steps"):
@@ -128,7 +135,7 @@ class CDHSSRLConfig(AgentConfig):
                  lambda_safe=self.lambda_safe, hssp_lr=self.hssp_lr, hssp_clip=self.hssp_clip,
                  hssp_max_grad_norm=self.hssp_max_grad_norm, reward_scale=self.reward_scale)
         for k in ("risk_coef", "correction_coef", "lambda_sw", "hssp_ent_coef", "hssp_vf_coef",
-                  "deadlock_correction"):
+                  "deadlock_progress"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{w}.{k}: expected a value >= 0, got {getattr(self, k)!r}")
         for k in ("gamma", "random_start", "collapse_fraction", "tau"):
@@ -219,8 +226,7 @@ class CDHSSRL(Agent):
                              collapse_fraction=hp.collapse_fraction, usage_window=hp.usage_window, device=device,
                              generator=make_generator(seed + 3), rng=np.random.default_rng([seed, 7]))
         self.tracker = EpisodeTracker()
-        self.options = OptionTracker(hp.termination_threshold, hp.max_option_steps, n=n,
-                                     deadlock_steps=hp.deadlock_steps if self.flags["projection"] else None)
+        self.options = self._option_tracker(n)
         self._eye = np.eye(N_OPTIONS, dtype=np.float32)
         self._steps = 0
         self._updates_done = 0
@@ -280,25 +286,47 @@ class CDHSSRL(Agent):
         return SafetyProjection(env, lambda_safe=self.hp.lambda_safe)
 
     # ------------------------------------------------------------------ options
+    def _option_tracker(self, n: int) -> OptionTracker:
+        hp = self.hp
+        return OptionTracker(hp.termination_threshold, hp.max_option_steps, n=n, deadlock_steps=hp.deadlock_steps,
+                             hold_steps=hp.deadlock_hold)
+
+    def _stuck(self, infos: Mapping[str, Any], options: np.ndarray) -> np.ndarray:
+        """Steps that made no progress along the plan in the mode the option asks for (a
+        mode reconfiguration in progress is not a stall)."""
+        n = len(options)
+        prog = _field(infos, "progress_time", n, default=1.0)
+        mode = _field(infos, "mode", n, default=-1).astype(np.int64)
+        return (prog < self.hp.deadlock_progress) & (mode == np.asarray(options, dtype=np.int64))
+
     def _rule_options(self, domain: np.ndarray) -> np.ndarray:
         return np.asarray(domain, dtype=np.int64)  # the mode codes equal the domain codes
 
     def _start_options(self, idx: list[int], obs: np.ndarray, domain: np.ndarray,
-                       prev: list[np.ndarray | None]) -> None:
-        """New options for members ``idx`` at ``obs[idx]``."""
+                       prev: list[np.ndarray | None], stalled: Mapping[int, int] | None = None) -> None:
+        """New options for members ``idx`` at ``obs[idx]``; ``stalled``: member -> the
+        option that just deadlocked there, which the new choice excludes (warm-up: the
+        transition mode, the one that climbs banks, unless it is the stalled one)."""
         assert self.hssp is not None
         if not idx:
             return
+        stalled = stalled or {}
         o_b = obs[idx]
         probs = self.hssp.probs_batch(o_b)
         values = self.hssp.values_batch(o_b)
         warm = self._steps < self.hp.warmup_steps
         rule = self._rule_options(domain[idx]) if warm else None
         for j, i in enumerate(idx):
+            bad = stalled.get(i)
             if warm:
                 o = int(rule[j])
+                if bad is not None and o == bad:
+                    o = TRANSITION if bad != TRANSITION else int(np.argmax(exclude_option(probs[j], bad)))
                 logp = math.log(max(float(probs[j, o]), 1e-12))
                 self.hssp.usage.append(o)
+            elif bad is not None:
+                o, _ = self.hssp.select(o_b[j], exclude_option(probs[j], bad))
+                logp = math.log(max(float(probs[j, o]), 1e-12))  # pi_H's own probability (PPO's ratio)
             else:
                 o, logp = self.hssp.select(o_b[j], probs[j])
             self._cur[i] = OptionTransition(o_b[j].copy(), o, logp, float(values[j]), prev[j], self.hp.gamma)
@@ -443,10 +471,12 @@ class CDHSSRL(Agent):
             if not warm and not self._bc_done:
                 self._clone_rule()
             probs = None if warm else self.hssp.probs_batch(real_next)
-            reasons = self.options.step(dom, wp, pv, probs, self._option, corr > hp.deadlock_correction)
+            reasons = self.options.step(dom, wp, pv, probs, self._option, self._stuck(infos, self._option))
             if warm:  # the rule: an option ends when the domain asks for another mode
                 rule = self._rule_options(dom)
-                reasons = [r if r is not None or rule[i] == self._option[i] else "rule" for i, r in enumerate(reasons)]
+                held = self.options.hold > 0  # a deadlock's replacement option runs its hold out
+                reasons = [r if r is not None or rule[i] == self._option[i] or held[i] else "rule"
+                           for i, r in enumerate(reasons)]
             old = self._option.copy()
             ended = [i for i in range(n) if not done[i] and reasons[i] is not None]
             self._deadlocks += sum(1 for i in ended if reasons[i] == "deadlock")
@@ -466,7 +496,8 @@ class CDHSSRL(Agent):
                             self._bc_trans = getattr(self, "_bc_trans", []) + self.hssp.done_transitions
                             self._bc_trans = self._bc_trans[-8 * self.hssp.batch:]
                             self.hssp.done_transitions = []
-            self._start_options(ended, next_obs, dom, [self._cur[i].obs for i in ended])
+            stalled = {i: int(old[i]) for i in ended if reasons[i] == "deadlock"}
+            self._start_options(ended, next_obs, dom, [self._cur[i].obs for i in ended], stalled)
             self._switch_w.extend((self._option != old)[~done].astype(float).tolist())
             next_cond = self._eye[self._option]
         else:
@@ -564,23 +595,35 @@ class CDHSSRL(Agent):
             return self.sac.act(o, deterministic=deterministic).astype(np.float32), None
         assert self.hssp is not None
         probs = self.hssp.probs_batch(o[None])
+        explore = 0
         if state is None:
-            tracker = OptionTracker(self.hp.termination_threshold, self.hp.max_option_steps, n=1,
-                                    deadlock_steps=self.hp.deadlock_steps if self.flags["projection"] else None)
+            # the deadlock exploration's noise: a generator per episode, seeded from the first
+            # observation, so an episode's run does not depend on the episodes before it
+            gen = torch.Generator(device=self.sac.device).manual_seed(zlib.crc32(o.tobytes()))
+            tracker = self._option_tracker(1)
             tracker.reset(0, {"domain": info.get("domain", 0), "waypoint_index": info.get("waypoint_index", 0),
-                              "plan_version": info.get("plan_version", 0)})
+                              "plan_version": 0 if info.get("plan_version") is None else info["plan_version"]})
             option = int(np.argmax(probs[0])) if deterministic else int(self.hssp.rng.choice(3, p=probs[0]))
         else:
-            tracker, option = state
-            corr = float((info.get("safety") or {}).get("correction", 0.0))
+            tracker, option, explore, gen = state
+            stuck = self._stuck({k: [info[k]] for k in ("progress_time", "mode") if k in info}, np.array([option]))
             reason = tracker.step([info.get("domain", 0)], [info.get("waypoint_index", 0)],
-                                  [info.get("plan_version", 0)], probs, np.array([option]),
-                                  np.array([corr > self.hp.deadlock_correction]))[0]
+                                  [info.get("plan_version", 0)], probs, np.array([option]), stuck)[0]
+            p = probs[0]
+            if reason == "deadlock":
+                p = exclude_option(p, option)
+                explore = int(self.hp.deadlock_explore)
             if reason is not None:
-                option = int(np.argmax(probs[0])) if deterministic else int(self.hssp.rng.choice(3, p=probs[0]))
+                option = int(np.argmax(p)) if deterministic else int(self.hssp.rng.choice(3, p=p))
         cond = torch.as_tensor(self._eye[option], device=self.sac.device)
-        cmd = self.sac.act(o, deterministic=deterministic, cond=cond).astype(np.float32)
-        return {"mode": option, "command": cmd}, (tracker, option)
+        if deterministic and explore == 0:
+            cmd = self.sac.act(o, deterministic=True, cond=cond).astype(np.float32)
+        else:
+            with torch.no_grad():
+                a, _ = self.sac.actor(torch.as_tensor(o, device=self.sac.device)[None], cond[None],
+                                      deterministic=False, with_log_prob=False, generator=gen)
+            cmd = a[0].cpu().numpy().astype(np.float32)
+        return {"mode": option, "command": cmd}, (tracker, option, max(explore - 1, 0), gen)
 
     # ------------------------------------------------------------------ state
     def _generators(self) -> dict[str, np.random.Generator]:

@@ -22,8 +22,12 @@ environment step (and forced at episode start). The option in force ``o`` ends
     0.5; the paper studies 0.3 .. 0.9). A higher threshold terminates more readily: at 1
     any option that is not (one of) the most probable ends at once.
 
-(d) ``"deadlock"`` (an extension, not in the paper): the safety projection cancelled the
-    command for ``deadlock_steps`` consecutive steps (see :class:`OptionTracker`).
+(d) ``"deadlock"`` (an extension, not in the paper): the robot made no progress along the
+    plan for ``deadlock_steps`` consecutive steps while in the mode the option asks for
+    (the safety projection cancels the command, or the mode cannot climb the ground
+    there: land mode on a steep bank). The next option excludes the stalled one
+    (:func:`exclude_option`) and is held for ``hold_steps`` steps, during which only a new
+    deadlock ends it (see :class:`OptionTracker`).
 (e) ``"timeout"`` (an extension, OFF by default, not in the paper): the option has run
     ``max_option_steps`` steps. ``None`` (default) keeps the paper's rule (a)-(c).
 
@@ -40,7 +44,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["LAND", "N_OPTIONS", "OPTION_NAMES", "REASONS", "TRANSITION", "WATER", "OptionTracker",
-           "check_threshold", "termination_reason"]
+           "check_threshold", "exclude_option", "termination_reason"]
 
 WATER, TRANSITION, LAND = 0, 1, 2
 N_OPTIONS = 3
@@ -57,6 +61,21 @@ def check_threshold(threshold: Any) -> float:
     if not 0.0 < t <= 1.0:
         raise ValueError(f"termination_threshold: expected a number in (0, 1], got {threshold!r}")
     return t
+
+
+def exclude_option(probs: np.ndarray, option: int) -> np.ndarray:
+    """``probs`` (``pi_H(.|s)``) with ``option`` removed and the rest renormalised (uniform
+    over the others when they carry no mass): the choice after a deadlock."""
+    p = np.array(probs, dtype=np.float64).reshape(-1)
+    if not 0 <= int(option) < p.size:
+        raise ValueError(f"option: expected an index in 0..{p.size - 1}, got {option!r}")
+    p[int(option)] = 0.0
+    total = p.sum()
+    if not total > 0.0:
+        p = np.ones_like(p)
+        p[int(option)] = 0.0
+        total = p.sum()
+    return p / total
 
 
 def termination_reason(prev_domain: int, domain: int, prev_waypoint: int, waypoint: int, same_plan: bool,
@@ -92,16 +111,22 @@ class OptionTracker:
         ... step ...
         reasons = tracker.step(domain, waypoint, plan, probs, options, stuck)
 
-    ``stuck`` (bool per member) feeds the deadlock rule (an extension, see
-    ``deadlock_steps``): when the safety projection has cancelled the command for
-    ``deadlock_steps`` consecutive steps the option ends with reason ``"deadlock"``, so
-    ``pi_H`` chooses again instead of the low level pushing into the constraint for ever.
-    ``None`` disables it.
+    ``stuck`` (bool per member: the step made no progress, as the caller judges it) feeds
+    the deadlock rule (an extension, see ``deadlock_steps``): after ``deadlock_steps``
+    stuck steps in a row the option ends with reason ``"deadlock"``, so ``pi_H`` chooses
+    again (excluding the stalled option: :func:`exclude_option`) instead of the low level
+    pushing into a constraint or a bank for ever. ``None`` disables it. ``hold_steps``:
+    after a deadlock the next option runs at least this many steps unless it deadlocks
+    too (rules (a)-(c) and the timeout are suspended meanwhile, so the threshold rule
+    cannot hand the robot straight back to the stalled option); 0 (default): no hold.
     """
 
     def __init__(self, threshold: float = 0.5, max_option_steps: int | None = None, n: int = 1,
-                 deadlock_steps: int | None = None) -> None:
+                 deadlock_steps: int | None = None, hold_steps: int = 0) -> None:
         self.threshold = check_threshold(threshold)
+        if isinstance(hold_steps, bool) or not isinstance(hold_steps, (int, np.integer)) or hold_steps < 0:
+            raise ValueError(f"hold_steps: expected an integer >= 0, got {hold_steps!r}")
+        self.hold_steps = int(hold_steps)
         for name, v in (("max_option_steps", max_option_steps), ("deadlock_steps", deadlock_steps)):
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
                 raise ValueError(f"{name}: expected None or an integer >= 1, got {v!r}")
@@ -113,6 +138,7 @@ class OptionTracker:
         self.domain = np.zeros(self.n, dtype=np.int64)
         self.waypoint = np.zeros(self.n, dtype=np.int64)
         self.plan = np.zeros(self.n, dtype=np.int64)
+        self.hold = np.zeros(self.n, dtype=np.int64)
 
     def reset(self, i: int, info: Any) -> str:
         """Member ``i`` started an episode (``info``: its reset info)."""
@@ -121,6 +147,7 @@ class OptionTracker:
         self.plan[i] = int(info.get("plan_version", 0))
         self.k[i] = 0
         self.stuck[i] = 0
+        self.hold[i] = 0
         return "start"
 
     def step(self, domain: np.ndarray, waypoint: np.ndarray, plan: np.ndarray, probs: np.ndarray | None,
@@ -136,16 +163,19 @@ class OptionTracker:
             self.stuck = np.where(st, self.stuck + 1, 0)
         out: list[str | None] = []
         for i in range(self.n):
-            reason = termination_reason(int(self.domain[i]), int(domain[i]), int(self.waypoint[i]), int(waypoint[i]),
-                                        bool(plan[i] == self.plan[i]), None if probs is None else probs[i],
-                                        int(options[i]), self.threshold)
+            held = self.hold[i] > 0
+            reason = None if held else termination_reason(
+                int(self.domain[i]), int(domain[i]), int(self.waypoint[i]), int(waypoint[i]),
+                bool(plan[i] == self.plan[i]), None if probs is None else probs[i], int(options[i]), self.threshold)
             if reason is None and self.deadlock_steps is not None and self.stuck[i] >= self.deadlock_steps:
                 reason = "deadlock"
-            if reason is None and self.max_option_steps is not None and self.k[i] >= self.max_option_steps:
+            if reason is None and not held and self.max_option_steps is not None and self.k[i] >= self.max_option_steps:
                 reason = "timeout"
+            self.hold[i] = max(int(self.hold[i]) - 1, 0)
             if reason is not None:
                 self.k[i] = 0
                 self.stuck[i] = 0
+                self.hold[i] = self.hold_steps if reason == "deadlock" else 0
             out.append(reason)
         self.domain[:], self.waypoint[:], self.plan[:] = domain, waypoint, plan
         return out
