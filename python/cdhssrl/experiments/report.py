@@ -23,7 +23,10 @@ from .._io import atomic_write_bytes, atomic_write_json
 from .spec import Cell, ExperimentSpec, cells, load_spec
 from .store import commit_of, eval_metrics, read_manifest
 
-__all__ = ["MixedVersions", "RunIndex", "build_report", "write_report"]
+__all__ = ["SMOKE_LABEL", "MixedVersions", "RunIndex", "build_report", "table_status", "write_report"]
+
+#: The label every smoke-preset table and figure carries (caption, CSV column, figure title).
+SMOKE_LABEL = "smoke preset: values are not results"
 
 
 class MixedVersions(ValueError):
@@ -133,10 +136,20 @@ def _provenance(rep: dict[str, Any]) -> list[str]:
            f"seeds {', '.join(map(str, spec.seeds))} (mean ± Student-t 95 % half-width over seeds, n = seeds "
            f"with a finished run); dynamics {spec.dynamics}."]
     if spec.preset == "smoke":
-        out.append("SMOKE PRESET: a pipeline check; the values are meaningless.")
+        out.append(f"{SMOKE_LABEL} (a pipeline check with tiny budgets).")
     if spec.missing_methods:
-        out.append("Pending (not implemented yet, cells missing): " + ", ".join(spec.missing_methods) + ".")
+        out.append("Pending (not implemented yet, cells read 'pending'): " + ", ".join(spec.missing_methods) + ".")
     return out
+
+
+def table_status(rep: dict[str, Any]) -> dict[str, Any]:
+    """Whether a report's table is complete: every cell of a registered method has all its
+    seeds (``ok``); cells of pending methods do not count against it (they are listed)."""
+    rows = rep["rows"]
+    todo = [r for r in rows if r["status"] in ("missing", "partial")]
+    pending = sorted({r["cell"].method for r in rows if r["status"] == "pending"})
+    return {"complete": not todo, "cells": len(rows), "ok_cells": sum(r["status"] == "ok" for r in rows),
+            "incomplete_cells": len(todo), "pending_methods": pending}
 
 
 def _label_cols(rep: dict[str, Any]) -> list[str]:
@@ -185,6 +198,8 @@ def markdown(rep: dict[str, Any]) -> str:
     spec: ExperimentSpec = rep["spec"]
     labels, cols = _label_cols(rep), rep["columns"]
     lines = [f"# {spec.title}", ""]
+    if spec.preset == "smoke":
+        lines += [f"> **{SMOKE_LABEL}**", ""]
     if spec.caption:
         lines += [spec.caption, ""]
     lines += [*_provenance(rep), ""]
@@ -206,7 +221,8 @@ def csv_text(rep: dict[str, Any]) -> str:
     head = ["spec", "benchmark", "task", "condition", "method", "status", "n_seeds", "seeds"]
     for k in cols:
         head += [f"{k}_mean", f"{k}_ci95", f"{k}_n"]
-    head += ["code_version", "preset", "episodes", "dynamics"]
+    head += ["code_version", "preset", "episodes", "dynamics", "note"]
+    note = SMOKE_LABEL if spec.preset == "smoke" else ""
     w.writerow(head)
     for r in rep["rows"]:
         c: Cell = r["cell"]
@@ -219,7 +235,7 @@ def csv_text(rep: dict[str, Any]) -> str:
             else:
                 row += ["" if not math.isfinite(v[0]) else repr(v[0]), "" if not math.isfinite(v[1]) else repr(v[1]),
                         v[2]]
-        row += [ver, spec.preset, c.episodes, spec.dynamics]
+        row += [ver, spec.preset, c.episodes, spec.dynamics, note]
         w.writerow(row)
     return buf.getvalue()
 
@@ -307,11 +323,17 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
     kind = f["type"]
     metrics = list(f.get("metrics") or rep["columns"])
     rows = rep["rows"]
-    methods = list(spec.methods)
+    # pending methods (not implemented yet) are not drawn as bars or lines; the note names them
+    methods = [m for m in spec.methods if m not in spec.missing_methods]
     note = ("commit " + ", ".join(commit_of(v)[:10] for v in sorted(rep["versions"])) if rep["versions"]
             else "no finished runs") + f" · preset {spec.preset} · seeds {len(spec.seeds)}"
     if spec.preset == "smoke":
-        note += " · SMOKE: values meaningless"
+        note += f" · {SMOKE_LABEL}"
+    if spec.missing_methods:
+        import textwrap
+
+        note += "\n" + "\n".join(textwrap.wrap("pending (not implemented yet): " + ", ".join(spec.missing_methods),
+                                               120))
     if kind in ("trajectories", "modes"):
         fig = _episode_figure(rep, kind, note)
     elif kind == "bars":
@@ -329,7 +351,7 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
                     ys.append(y)
                     es.append(e)
                 x = np.arange(len(benches)) + (j - (len(methods) - 1) / 2) * width
-                ax.bar(x, np.nan_to_num(ys, nan=0.0), width, yerr=es, label=meth, capsize=2)
+                ax.bar(x, ys, width, yerr=es, label=meth, capsize=2)  # a missing cell (nan) draws no bar
             ax.set_xticks(np.arange(len(benches)), benches, rotation=20, fontsize=8)
             ax.set_title(k)
         axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
@@ -349,7 +371,7 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
                 ys.append(y1 - y0)
                 es.append(math.hypot(e0, e1))
             x = np.arange(len(metrics)) + (j - (len(others) - 1) / 2) * width
-            ax.bar(x, np.nan_to_num(ys, nan=0.0), width, yerr=es, label=meth, capsize=2)
+            ax.bar(x, ys, width, yerr=es, label=meth, capsize=2)
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xticks(np.arange(len(metrics)), metrics)
         ax.set_ylabel(f"ablation − {base}")
@@ -376,9 +398,13 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
         fig.tight_layout()
     paths = []
     out_base.parent.mkdir(parents=True, exist_ok=True)
+    # the caption (title, provenance, the smoke label) also goes into the files' metadata
+    caption = " ".join([spec.title + ".", spec.caption, *_provenance(rep)]).strip()
+    meta = {"png": {"Title": spec.title, "Description": caption, "Software": "cdhssrl experiment report"},
+            "pdf": {"Title": spec.title, "Subject": caption, "Creator": "cdhssrl experiment report"}}
     for ext in ("png", "pdf"):
         p = out_base.with_suffix(f".{ext}")
-        fig.savefig(p, dpi=120)
+        fig.savefig(p, dpi=120, metadata=meta[ext])
         paths.append(p)
     plt.close(fig)
     return paths
@@ -410,9 +436,11 @@ def write_report(specs: Sequence[str | ExperimentSpec], *, runs: str | Path, out
             written.append(atomic_write_bytes(out / f"{spec.name}.{ext}", text.encode("utf-8")))
         if spec.figure is not None:
             written.extend(figure(rep, out / spec.name))
-        summary.append({"spec": spec.name, "title": spec.title, "preset": spec.preset, "seeds": list(spec.seeds),
-                        "versions": rep["versions"], "pending": list(spec.missing_methods),
-                        "cells": len(rep["rows"]), "missing_cells": sum(r["status"] != "ok" for r in rep["rows"]),
-                        "runs": rep["runs"]})
+        st = table_status(rep)
+        summary.append({"spec": spec.name, "title": spec.title, "kind": spec.kind, "figure": spec.figure is not None,
+                        "preset": spec.preset, "seeds": list(spec.seeds), "versions": rep["versions"],
+                        "pending": list(spec.missing_methods), "complete": st["complete"], "cells": st["cells"],
+                        "ok_cells": st["ok_cells"], "missing_cells": st["incomplete_cells"],
+                        "pending_cells": sum(r["status"] == "pending" for r in rep["rows"]), "runs": rep["runs"]})
     written.append(atomic_write_json(out / "report.json", {"allow_mixed": allow_mixed, "specs": summary}))
     return written
