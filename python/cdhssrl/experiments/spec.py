@@ -21,8 +21,9 @@ train and how to evaluate it::
     conditions:                 # optional; axes varied one at a time
       - {name: current_speed, kind: env, values: [0.0, 0.5, 1.0, 1.5]}
     train: {}                   # further TrainConfig keys (total_steps, env, agent, ...)
-    presets:                    # per-preset overrides of seeds, test_episodes, dynamics, device, train
-      smoke: {seeds: [0], test_episodes: 2, dynamics: planar}
+    presets:                    # per-preset overrides of seeds, test_episodes, dynamics, device, train,
+      smoke: {seeds: [0], test_episodes: 2, dynamics: planar,      # and condition_values (a subset
+              condition_values: {current_speed: [0.0, 1.5]}}       # of each named axis's values)
 
 A figure can take its runs from a table: ``from: table1`` (then only ``name``, ``kind``,
 ``title``, ``caption``, ``metrics`` and ``figure`` may be given).
@@ -64,7 +65,7 @@ METRICS = ("SR", "CR", "SVR", "SVR_step", "APL", "ANT", "EC", "SSI", "CTS", "CTS
 RUN_KEYS = ("methods", "pending", "benchmarks", "tasks", "seeds", "preset", "test_episodes", "dynamics", "device",
             "conditions", "train", "presets")
 TOP_KEYS = ("name", "kind", "title", "caption", "from", "metrics", "benchmark_metrics", "figure", *RUN_KEYS)
-PRESET_OVERRIDE_KEYS = ("seeds", "test_episodes", "dynamics", "device", "train")
+PRESET_OVERRIDE_KEYS = ("seeds", "test_episodes", "dynamics", "device", "train", "condition_values")
 CONDITION_KEYS = ("name", "kind", "values", "label")
 FIGURE_KEYS = ("type", "metrics", "baseline", "title", "condition", "episode")
 #: TrainConfig keys a spec's ``train`` section may not set (the spec's own keys do).
@@ -160,6 +161,10 @@ class ExperimentSpec:
             out.device = over["device"]
         if "train" in over:
             out.train = _merge_train(out.train, over["train"])
+        if "condition_values" in over:
+            sub = over["condition_values"]
+            out.conditions = tuple(dataclasses.replace(c, values=tuple(sub[c.name])) if c.name in sub else c
+                                   for c in out.conditions)
         out.presets = {}
         return out
 
@@ -354,6 +359,10 @@ def load_spec(spec: str | os.PathLike[str], *, _seen: tuple[str, ...] = ()) -> E
         presets[p] = o
     reg_methods = tuple(m for m in methods if m in known)
     conditions = _conditions(where, d.get("conditions", []), reg_methods, benchmarks)
+    for p, over in presets_d.items():
+        if "condition_values" in over:
+            presets[p]["condition_values"] = _condition_values(f"{where}: presets.{p}.condition_values",
+                                                               over["condition_values"], conditions)
     spec = ExperimentSpec(name=name, kind=kind, title=title, caption=caption, source=path, methods=methods,
                           pending=pending, benchmarks=benchmarks, tasks=tasks, seeds=seeds, preset=preset,
                           test_episodes=test_episodes, dynamics=dynamics, device=device, metrics=metrics,
@@ -397,6 +406,26 @@ def _train_section(where: str, v: Any) -> dict[str, Any]:
             raise _err(where, f"key {k!r} is set by the spec itself (use its top-level key)")
     _check_unknown(where, v, known)
     return copy.deepcopy(v)
+
+
+def _condition_values(where: str, v: Any, conditions: Sequence[Condition]) -> dict[str, list[Any]]:
+    """A preset's subset of condition values (``{name: [values]}``, each a value of the spec's axis)."""
+    if not isinstance(v, dict):
+        raise _err(where, f"expected a mapping condition -> values, got {v!r}")
+    by_name = {c.name: c for c in conditions}
+    out: dict[str, list[Any]] = {}
+    for name, vals in v.items():
+        if name not in by_name:
+            raise _err(where, f"unknown condition {name!r}; the spec's: {', '.join(by_name) or 'none'}")
+        if not isinstance(vals, list) or not vals:
+            raise _err(f"{where}.{name}", f"expected a non-empty list of the condition's values, got {vals!r}")
+        known = [json.dumps(x) for x in by_name[name].values]
+        for x in vals:
+            if json.dumps(x) not in known:
+                raise _err(f"{where}.{name}", f"{x!r} is not one of the condition's values "
+                                              f"{list(by_name[name].values)!r}")
+        out[name] = list(vals)
+    return out
 
 
 def _conditions(where: str, v: Any, methods: Sequence[str], benchmarks: Sequence[str]) -> tuple[Condition, ...]:
@@ -558,8 +587,33 @@ class Cell:
     episodes: int
 
 
+#: Resolved run configurations by their inputs (a spec is expanded once per preset to
+#: validate it and again per use; each resolution reads a preset file and builds typed
+#: configurations, which dominates the expansion of all shipped specs otherwise).
+_RUN_CONFIG_CACHE: dict[str, dict[str, Any]] = {}
+
+
 def _run_config(spec: ExperimentSpec, method: str, benchmark: str, task: str | None, seed: int,
                 agent_over: Mapping[str, Any]) -> dict[str, Any]:
+    from ..training.config import preset_path
+
+    try:
+        pre = preset_path(spec.preset)
+        stamp = [str(pre), pre.stat().st_mtime_ns]
+    except (OSError, ValueError):
+        stamp = None
+    ck = json.dumps([stamp, spec.train, spec.preset, spec.dynamics, spec.device, method, benchmark, task, seed,
+                     dict(agent_over)], sort_keys=True, default=repr)
+    if stamp is not None and ck in _RUN_CONFIG_CACHE:
+        return copy.deepcopy(_RUN_CONFIG_CACHE[ck])
+    d = _resolve_run_config(spec, method, benchmark, task, seed, agent_over)
+    if stamp is not None:
+        _RUN_CONFIG_CACHE[ck] = copy.deepcopy(d)
+    return d
+
+
+def _resolve_run_config(spec: ExperimentSpec, method: str, benchmark: str, task: str | None, seed: int,
+                        agent_over: Mapping[str, Any]) -> dict[str, Any]:
     from ..training.config import load_config
 
     train = copy.deepcopy(spec.train)

@@ -13,9 +13,12 @@ conditions:
   - {name: lambda_sw, kind: agent, label: "lambda_sw (switching regulariser, Eq. 15)", values: [0.0, 0.01, 0.05, 0.1, 0.5]}
   - {name: lambda_safe, kind: agent, label: "lambda_safe (projection slack penalty)", values: [0.1, 0.5, 1.0, 2.0, 5.0]}
 presets:
-  # smoke: a pipeline check (CI): one seed, 2 test episodes of at most 300 steps, planar dynamics
-  smoke: {seeds: [0], test_episodes: 2, dynamics: planar, train: {env: {max_steps: 300}}}
-  # quick: sized for the 2-core machine (the full quick sweep is sized in a later session)
-  quick: {seeds: [0, 1, 2], test_episodes: 20}
+  # smoke: a pipeline check (CI, tests/python/test_reproduce.py): one seed, 200 training steps, one
+  # test episode of at most 150 steps, planar dynamics, the two extreme values of each axis; the values are not results
+  smoke: {seeds: [0], test_episodes: 1, dynamics: planar, train: {total_steps: 200, eval_every: 200, eval_episodes: 1, env: {max_steps: 150}},
+          condition_values: {lambda_sw: [0.0, 0.5], lambda_safe: [0.1, 5.0]}}
+  # quick: sized with the other specs to about 8 hours on the 2-core machine (docs/experiments.md):
+  # one seed per value here (15 trainings; 3 seeds would be 45, two thirds of the sweep)
+  quick: {seeds: [0], test_episodes: 20}
   # paper: 5 seeds, 100 test episodes (the whole test split where it is smaller), a GPU when there is one
   paper: {seeds: [0, 1, 2, 3, 4], test_episodes: 100, device: auto}
