@@ -45,10 +45,12 @@ class SweepResult:
     failed: dict[str, str]
     busy: list[str]
     wall_time: float
+    #: runs not started because ``stop_after`` had passed (a later sweep does them)
+    left: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        return not self.failed and not self.busy
+        return not self.failed and not self.busy and not self.left
 
 
 def plan_runs(specs: Sequence[str | ExperimentSpec], *, preset: str | None = None,
@@ -161,12 +163,16 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
                     preset: str | None = None, code_version: str, retries: int = 1, threads: int = 1,
                     command: Sequence[str] | None = None, stream: TextIO | None = None,
                     poll_s: float = 0.2, executor: str = "local", ray_address: str | None = None,
-                    cpus_per_run: float = 1.0, gpus_per_run: float = 0.0) -> SweepResult:
+                    cpus_per_run: float = 1.0, gpus_per_run: float = 0.0,
+                    stop_after: float | None = None) -> SweepResult:
     """Runs every run of ``specs`` under ``out`` (see the module docstring).
 
     ``executor``: ``local`` (worker processes here) or ``ray`` (Ray tasks of
     ``cpus_per_run`` CPUs and ``gpus_per_run`` GPUs on the cluster at ``ray_address``, or
     on a local ``ray.init()``); the same runs and results either way.
+
+    ``stop_after`` (seconds): no run is started after that much wall time; the runs in
+    flight finish, the others are listed in ``SweepResult.left`` (a sweep in parts).
     """
     if executor not in ("local", "ray"):
         raise ValueError(f"executor: unknown executor {executor!r}; expected local or ray")
@@ -174,6 +180,8 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
         raise ValueError(f"workers: expected a positive integer, got {workers!r}")
     if not isinstance(retries, int) or retries < 0:
         raise ValueError(f"retries: expected a non-negative integer, got {retries!r}")
+    if stop_after is not None and not (isinstance(stop_after, (int, float)) and stop_after >= 0):
+        raise ValueError(f"stop_after: expected a non-negative number of seconds, got {stop_after!r}")
     stream = sys.stderr if stream is None else stream
     root = Path(out)
     plans = plan_runs(specs, preset=preset, code_version=code_version)
@@ -187,7 +195,7 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
     durations: list[float] = []
 
     def progress(event: str) -> None:
-        finished = len(res.done) + len(res.skipped) + len(res.failed) + len(res.busy)
+        finished = len(res.done) + len(res.skipped) + len(res.failed) + len(res.busy) + len(res.left)
         left = res.total - finished
         eta = "?"
         if durations:
@@ -208,6 +216,10 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
 
     def start(plan: RunPlan) -> None:
         folder = run_dir(root, plan)
+        if run_complete(root, plan):  # finished meanwhile by another executor on this root
+            res.skipped.append(plan.run_id)
+            progress(f"skip {folder.name}: finished by another worker meanwhile")
+            return
         if folder.is_dir() and is_locked(folder):
             # another executor's worker holds it: write nothing there (its worker would
             # find the lock too; this check keeps even job.json and log.txt untouched)
@@ -243,8 +255,14 @@ def run_experiments(specs: Sequence[str | ExperimentSpec], *, out: str | Path, w
 
     try:
         while queue or running:
+            if queue and stop_after is not None and time.monotonic() - t0 >= stop_after:
+                res.left.extend(p.run_id for p in queue)
+                queue.clear()
+                progress(f"time limit reached: {len(res.left)} run(s) left for a later sweep")
             while queue and len(running) < workers:
                 start(queue.popleft())
+            if not running:
+                break
             time.sleep(poll_s)
             for rid in list(running):
                 proc, plan, t_start, log = running[rid]

@@ -116,8 +116,11 @@ def run_job(job: dict[str, Any]) -> int:
 def _run_locked(folder: Path, job: dict[str, Any]) -> int:
     import torch
 
-    torch.set_num_threads(max(1, int(job.get("threads", 1))))
     plan = job["plan"]
+    if read_manifest(folder) is not None and all(eval_complete(folder / "eval" / e["eval_id"], e["eval_id"])
+                                                 for e in plan["evals"]):
+        return 0  # finished by another worker between the executor's check and this lock: nothing to add
+    torch.set_num_threads(max(1, int(job.get("threads", 1))))
     m = load_or_new_manifest(folder, job)
     from ..training import resolve_device
 
