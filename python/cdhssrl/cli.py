@@ -1,4 +1,4 @@
-"""The ``cdhssrl`` command line: ``cdhssrl plan | demo | train | eval | render | experiment``.
+"""The ``cdhssrl`` command line: ``cdhssrl plan | demo | train | eval | render | experiment | reproduce``.
 
 Run ``cdhssrl <command> --help`` for the options of each command.
 """
@@ -139,6 +139,35 @@ def _add_experiment_parser(sub: Any) -> None:
     q.add_argument("--code-version", help="use only the runs of this code version")
 
 
+def _add_reproduce_parser(sub: Any) -> None:
+    p = sub.add_parser("reproduce", help="every table and figure of the paper at one preset (docs/experiments.md)",
+                       description="Runs every shipped spec (table1..table7, figure5..figure10; shared runs once) "
+                       "at the preset, resumably, then writes the report: tables as Markdown, CSV and LaTeX, "
+                       "figures as PNG and PDF, index.md with each one's status. Exit status 0: every run done; "
+                       "1: some runs failed; 3: --hours stopped the sweep with runs left (rerun to go on).")
+    p.add_argument("--preset", required=True, choices=("smoke", "quick", "paper"),
+                   help="smoke (a pipeline check, values are not results), quick (this 2-core machine) or paper")
+    p.add_argument("--out", default=None, help="runs root (default runs/reproduce/<preset>)")
+    p.add_argument("--report", default=None, help="report folder (default <out>/report)")
+    p.add_argument("--specs", nargs="+", metavar="SPEC", default=None,
+                   help="only these specs (default: every shipped spec)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local (worker processes, default) or ray (one Ray task per run)")
+    p.add_argument("--ray-address", help="an existing Ray cluster (default: a local ray.init())")
+    p.add_argument("--cpus-per-run", type=float, default=1.0, help="Ray: CPUs per run (default 1)")
+    p.add_argument("--gpus-per-run", type=float, default=0.0, help="Ray: GPUs per run (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="runs at a time (default 1)")
+    p.add_argument("--retries", type=int, default=1, help="retries of a failed run (default 1)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads per worker (default 1)")
+    p.add_argument("--hours", type=float, default=None,
+                   help="start no run after this many hours (the runs in flight finish); rerun to go on")
+    p.add_argument("--code-version", help="pin the code version the runs are keyed by (default: the git commit)")
+    p.add_argument("--allow-mixed", action="store_true",
+                   help="report runs of any code version (labelled), not only this one's")
+    p.add_argument("--dry-run", action="store_true",
+                   help="list the runs, how many are done and the estimated time left; run nothing")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cdhssrl`` command."""
     parser = argparse.ArgumentParser(prog="cdhssrl", description=__doc__.splitlines()[0])
@@ -152,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_eval_parser(sub)
     _add_render_parser(sub)
     _add_experiment_parser(sub)
+    _add_reproduce_parser(sub)
     return parser
 
 
@@ -290,12 +320,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                                allow_mixed=args.allow_mixed, code_version=args.code_version)
         print(f"wrote {len(written)} files to {args.out}")
         return 0
-    if args.workers < 1:
-        raise ValueError(f"--workers: expected a positive integer, got {args.workers}")
-    if args.cpus_per_run <= 0 or args.gpus_per_run < 0:
-        raise ValueError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
-    if args.executor == "local" and (args.ray_address or args.gpus_per_run):
-        raise ValueError("--ray-address and --gpus-per-run need --executor ray")
+    _check_executor_args(args)
     version = code_version(args.code_version)
     if args.dry_run:
         plans = plan_runs(args.specs, preset=args.preset, code_version=version)
@@ -315,12 +340,55 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     return 0 if res.ok else 1
 
 
+def _check_executor_args(args: argparse.Namespace) -> None:
+    if args.workers < 1:
+        raise ValueError(f"--workers: expected a positive integer, got {args.workers}")
+    if args.cpus_per_run <= 0 or args.gpus_per_run < 0:
+        raise ValueError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
+    if args.executor == "local" and (args.ray_address or args.gpus_per_run):
+        raise ValueError("--ray-address and --gpus-per-run need --executor ray")
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .experiments import code_version
+    from .experiments.reproduce import estimate, estimate_text, hours_to_seconds, reproduce
+
+    _check_executor_args(args)
+    stop_after = hours_to_seconds(args.hours)
+    out = Path(args.out) if args.out else Path("runs") / "reproduce" / args.preset
+    version = code_version(args.code_version)
+    if args.dry_run:
+        ests = estimate(args.preset, out=out, code_version=version, specs=args.specs)
+        print(estimate_text(ests, preset=args.preset, workers=args.workers, code_version=version), end="")
+        return 0
+    res = reproduce(args.preset, out=out, report_dir=args.report, specs=args.specs, code_version=version,
+                    workers=args.workers, executor=args.executor, ray_address=args.ray_address,
+                    cpus_per_run=args.cpus_per_run, gpus_per_run=args.gpus_per_run, retries=args.retries,
+                    threads=args.threads, stop_after=stop_after, allow_mixed=args.allow_mixed,
+                    command=["cdhssrl", *(sys.argv[1:] if sys.argv else [])])
+    sw = res.sweep
+    print(f"{sw.total} runs: {len(sw.skipped)} already done, {len(sw.done)} done now, {len(sw.failed)} failed, "
+          f"{len(sw.busy)} busy, {len(sw.left)} left for a later part")
+    for name, st in res.status.items():
+        state = "complete" if st["complete"] else f"incomplete ({st['missing_cells']} cells)"
+        pend = f"; pending: {', '.join(st['pending'])}" if st["pending"] else ""
+        print(f"  {name}: {state}{pend}")
+    print(f"report: {res.report_dir / 'index.md'}")
+    for rid, err in sw.failed.items():
+        print(f"failed {rid}: {err}", file=sys.stderr)
+    if sw.failed or sw.busy:
+        return 1
+    return 3 if sw.left else 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cdhssrl`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
     handlers = {"plan": _cmd_plan, "demo": _cmd_demo, "train": _cmd_train, "eval": _cmd_eval,
-                "render": _cmd_render, "experiment": _cmd_experiment}
+                "render": _cmd_render, "experiment": _cmd_experiment, "reproduce": _cmd_reproduce}
     try:
         return handlers[args.command](args)
     except (ValueError, TypeError, FileNotFoundError) as exc:

@@ -87,6 +87,9 @@ def test_every_shipped_spec_validates_and_covers_the_paper() -> None:
     ({"presets": {"smoke": {"seedz": [0]}}}, "unknown key 'seedz'"),
     ({"tasks": ["mixed"]}, "tasks belong to the crossdomain benchmark"),
     ({"figure": {"type": "pie"}}, "unknown figure type 'pie'"),
+    ({"presets": {"smoke": {"condition_values": {"wind": [1.0]}}}}, "unknown condition 'wind'"),
+    ({"conditions": [{"name": "noise_std", "kind": "env", "values": [0.0, 0.2]}],
+      "presets": {"smoke": {"condition_values": {"noise_std": [0.1]}}}}, "0.1 is not one of the condition's values"),
 ])
 def test_bad_specs_are_clear_errors_naming_the_item(tmp_path, over, needle) -> None:
     p = _spec(tmp_path, **over)
@@ -115,6 +118,16 @@ def test_bad_spec_files_and_names(tmp_path, capsys) -> None:
     assert main(["experiment", "run", str(_spec(tmp_path, name="cli", benchmarks=["mars"])), "--dry-run",
                  "--out", str(tmp_path / "runs")]) == 2
     assert "unknown benchmark 'mars'" in capsys.readouterr().err
+
+
+def test_a_preset_may_take_a_subset_of_the_condition_values(tmp_path) -> None:
+    spec = load_spec(_spec(tmp_path, conditions=[{"name": "noise_std", "kind": "env", "values": [0.0, 0.1, 0.2]}],
+                           presets={"smoke": {"condition_values": {"noise_std": [0.0, 0.2]}}}))
+    smoke = expand(spec, preset="smoke", code_version="v")
+    quick = expand(spec, preset="quick", code_version="v")
+    assert sorted(e.env["noise_std"] for e in smoke[0].evals) == [0.0, 0.2]
+    assert sorted(e.env["noise_std"] for e in quick[0].evals) == [0.0, 0.1, 0.2]
+    assert sorted(c.condition for c in cells(spec, preset="smoke")) == ["noise_std=0.0", "noise_std=0.2"]
 
 
 def test_pending_methods_are_missing_cells_not_runs(tmp_path) -> None:
@@ -235,7 +248,7 @@ def test_report_cells_and_files(reference_sweep) -> None:
     assert fut["status"] == "pending" and fut["SR_mean"] == ""
     md = (out / "ref.md").read_text()
     assert "commit vA" in md and "preset smoke" in md and "seeds 0, 1" in md and "land 1" in md
-    assert "meaningless" in md and "future_baseline" in md
+    assert "smoke preset: values are not results" in md and "future_baseline" in md
     line = next(ln for ln in md.splitlines() if ln.startswith("| noise_std=0.3 | reference"))
     assert f"{mean:.3f} ± {half:.3f}" in line and "2/2" in line
     assert "| noise_std=0.3 | future_baseline | 0/2 | pending" in md
