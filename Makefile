@@ -13,7 +13,7 @@ FIND_LINKS := $(if $(wildcard $(WHEELS)),--find-links $(WHEELS),)
 SOURCES := $(shell find cpp bindings python cmake -type f \( -name '*.cpp' -o -name '*.hpp' -o -name '*.h' -o -name '*.py' -o -name '*.pyi' -o -name 'py.typed' \) 2>/dev/null) CMakeLists.txt pyproject.toml
 STAMPS := build/stamps
 
-.PHONY: all setup system venv install demo test test-cpp test-python bench clean
+.PHONY: all setup system venv install demo test test-cpp test-python smoke bench clean
 
 all: install
 
@@ -57,6 +57,10 @@ test: install
 	ctest --test-dir $(BUILD_DIR) --output-on-failure -j2 || rc=1; \
 	($(PY) -m pytest -q -p no:cacheprovider) || rc=1; \
 	exit $$rc
+
+# every table and figure at the smoke preset (a pipeline check: values are not results)
+smoke: install
+	$(VENV)/bin/cdhssrl reproduce --preset smoke --workers 2 --out out/reproduce-smoke
 
 bench: install
 	$(PY) benchmarks/bench_planner.py
