@@ -14,8 +14,9 @@ namespace {
 py::dict rows_dict(const ConstraintSet& cs) {
   const py::ssize_t m = cs.size();
   py::array_t<double> A(std::vector<py::ssize_t>{m, 2});
-  py::array_t<double> b(m), d(m);
+  py::array_t<double> b(m), d(m), w(m);
   py::array_t<std::uint8_t> k(m);
+  std::copy(cs.soft.begin(), cs.soft.end(), w.mutable_data());
   std::copy(cs.A.begin(), cs.A.end(), A.mutable_data());
   std::copy(cs.b.begin(), cs.b.end(), b.mutable_data());
   std::copy(cs.distance.begin(), cs.distance.end(), d.mutable_data());
@@ -30,6 +31,7 @@ py::dict rows_dict(const ConstraintSet& cs) {
   out["b"] = b;
   out["kind"] = k;
   out["distance"] = d;
+  out["soft"] = w;
   out["lo"] = lo;
   out["hi"] = hi;
   return out;
@@ -64,6 +66,18 @@ const double* opt_vec2(const py::object& o, std::array<double, 2>& buf, const ch
   return buf.data();
 }
 
+// An optional float64 array of the given shape (the soft rows' penalties); null when None.
+const double* opt_soft(const py::object& o, CArr& keep, py::ssize_t n0, py::ssize_t n1) {
+  if (o.is_none()) return nullptr;
+  keep = CArr::ensure(o);
+  const bool ok = keep && (n1 < 0 ? (keep.ndim() == 1 && keep.shape(0) == n0)
+                                  : (keep.ndim() == 2 && keep.shape(0) == n0 && keep.shape(1) == n1));
+  if (!ok)
+    throw std::invalid_argument("soft: expected shape (" + std::to_string(n0) +
+                                (n1 < 0 ? std::string() : ", " + std::to_string(n1)) + ")");
+  return keep.data();
+}
+
 py::array_t<double> vec2(const std::array<double, 2>& v) {
   py::array_t<double> out(2);
   out.mutable_data()[0] = v[0];
@@ -91,7 +105,8 @@ py::tuple active_summary(const EnvProjection& ep, double active_tol, const std::
       const double r = ep.rows.A[2 * i] * ep.res.a[0] + ep.rows.A[2 * i + 1] * ep.res.a[1] - ep.rows.b[i];
       if (!std::isfinite(r)) continue;
       if (r >= -active_tol) kinds.append(names[ep.rows.kind[static_cast<size_t>(i)] & 7]);
-      if (ep.res.status == ProjectionStatus::Relaxed) max_slack = std::max(max_slack, r);
+      const bool soft = i < static_cast<int>(ep.rows.soft.size()) && ep.rows.soft[static_cast<size_t>(i)] > 0.0;
+      if (ep.res.status == ProjectionStatus::Relaxed || soft) max_slack = std::max(max_slack, r);
     }
     bool box = false;
     for (int j = 0; j < 2; ++j)
@@ -129,7 +144,9 @@ void register_safety(py::module_& m) {
   CDHSSRL_FIELD(priority_terrain, "row scale of shore and grounding rows");
   CDHSSRL_FIELD(swept_stop, "static hazards get rows on the swept stopping region (the hull's poses while it brakes)");
   CDHSSRL_FIELD(swept_vessels, "with swept_stop: vessel rows on the backup poses against each vessel's track");
-  CDHSSRL_FIELD(give_way_yields, "leave the give-way row out where the other rows leave no command with a_w <= 0");
+  CDHSSRL_FIELD(give_way_yields, "leave the (hard) give-way row out where the other rows leave no command with a_w <= 0");
+  CDHSSRL_FIELD(give_way_soft, "the give-way row is soft: its violation costs give_way_penalty s^2 in the projection");
+  CDHSSRL_FIELD(give_way_penalty, "penalty of the soft give-way row's squared violation (> 0)");
   CDHSSRL_FIELD(backup_credit, "with swept_stop: reference the swept rows to the backup command instead of 0");
   CDHSSRL_FIELD(max_vessels, "nearest vessels that get a row");
   CDHSSRL_FIELD(vessel_range, "vessels farther than this get no row (m)");
@@ -254,14 +271,14 @@ void register_safety(py::module_& m) {
                  make_settings(max_rows, lambda_safe, lo, hi, fallback, eps, max_iter, tol, active_tol, exact_hard));
            }), py::arg("max_rows") = 32, py::arg("lambda_safe") = 1.0, py::arg("lo") = std::array<double, 2>{-1.0, -1.0},
            py::arg("hi") = std::array<double, 2>{1.0, 1.0}, py::arg("fallback") = std::array<double, 2>{0.0, 0.0},
-           py::arg("eps") = 1e-5, py::arg("max_iter") = 4000, py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6,
+           py::arg("eps") = 1e-4, py::arg("max_iter") = 4000, py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6,
            py::arg("exact_hard") = false)
       .def_property_readonly("capacity", &OsqpProjector::capacity)
       .def_property_readonly("max_rows", [](const OsqpProjector& p) { return p.settings().max_rows; })
       .def_property_readonly("lambda_safe", [](const OsqpProjector& p) { return p.settings().lambda_safe; })
       .def("set_lambda_safe", &OsqpProjector::set_lambda_safe, py::arg("lambda_safe"))
       .def("project", [](OsqpProjector& p, const py::object& a_raw, const py::object& A, const py::object& b,
-                         const py::object& used, const py::object& lo, const py::object& hi) {
+                         const py::object& used, const py::object& lo, const py::object& hi, const py::object& soft) {
              auto a = CArr::ensure(a_raw);
              if (!a || a.ndim() != 1 || a.shape(0) != 2) throw std::invalid_argument("a_raw: expected shape (2,)");
              auto Aa = CArr::ensure(A);
@@ -282,17 +299,21 @@ void register_safety(py::module_& m) {
              const double* pa = a.data();
              const double* pA = Aa.data();
              const double* pb = ba.data();
+             CArr wk;
+             const double* pw = opt_soft(soft, wk, mm, -1);
              ProjectionResult r;
              {
                py::gil_scoped_release release;
-               r = p.project(pa, pA, pb, static_cast<int>(mm), pu, plo, phi);
+               r = p.project(pa, pA, pb, static_cast<int>(mm), pu, plo, phi, pw);
              }
              return py::make_tuple(vec2(r.a), static_cast<int>(r.status), r.iterations, r.solve_time_us, r.reason);
            }, py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("used") = py::none(), py::arg("lo") = py::none(),
-           py::arg("hi") = py::none(),
-           "(a_safe, status code, iterations, solve_time_us, reason); rows where used is 0 are ignored")
+           py::arg("hi") = py::none(), py::arg("soft") = py::none(),
+           "(a_safe, status code, iterations, solve_time_us, reason); rows where used is 0 are ignored; soft (m,): "
+           "0 for a hard row, else a soft row's penalty")
       .def("project_record", [](OsqpProjector& p, const py::object& a_raw, const py::object& A, const py::object& b,
-                                const py::object& used, const py::object& lo, const py::object& hi) {
+                                const py::object& used, const py::object& lo, const py::object& hi,
+                                const py::object& soft) {
              auto a = CArr::ensure(a_raw);
              auto Aa = CArr::ensure(A);
              auto ba = CArr::ensure(b);
@@ -311,12 +332,15 @@ void register_safety(py::module_& m) {
              const double* pa = a.data();
              const double* pA = Aa.data();
              const double* pb = ba.data();
+             CArr wk;
+             const double* pw = opt_soft(soft, wk, mm, -1);
              ProjectionResult r;
              {
                py::gil_scoped_release release;
-               r = p.project(pa, pA, pb, static_cast<int>(mm), pu, plo, phi);
+               r = p.project(pa, pA, pb, static_cast<int>(mm), pu, plo, phi, pw);
              }
-             // The record's fields, as projection.py's _record computes them.
+             // The record's fields, as projection.py's _record computes them (a soft
+             // row's violation is its slack, not a violation).
              py::array_t<bool> active(mm), box(2);
              py::array_t<double> slack(mm);
              bool* pact = active.mutable_data();
@@ -328,21 +352,22 @@ void register_safety(py::module_& m) {
                const double ri = pA[2 * i] * r.a[0] + pA[2 * i + 1] * r.a[1] - pb[i];
                const bool ok = std::isfinite(ri) && (!pu || pu[i]);
                const double rv = ok ? ri : -std::numeric_limits<double>::infinity();
-               mv = std::max(mv, rv);
+               const bool sft = pw && pw[i] > 0.0;
+               if (!sft) mv = std::max(mv, rv);
                pact[i] = solved && rv >= -atol;
-               psl[i] = r.status == ProjectionStatus::Relaxed ? std::max(rv, 0.0) : 0.0;
+               psl[i] = (r.status == ProjectionStatus::Relaxed || (sft && solved)) ? std::max(rv, 0.0) : 0.0;
              }
              for (int j = 0; j < 2; ++j)
                box.mutable_data()[j] = solved && (r.a[j] <= plo[j] + atol || r.a[j] >= phi[j] - atol);
-             const double max_violation = mm ? std::max(0.0, mv) : 0.0;
+             const double max_violation = std::isfinite(mv) ? std::max(0.0, mv) : 0.0;
              return py::make_tuple(vec2(r.a), static_cast<int>(r.status), r.iterations, r.solve_time_us, r.reason,
                                    active, slack, max_violation, box);
            }, py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("used") = py::none(), py::arg("lo") = py::none(),
-           py::arg("hi") = py::none(),
+           py::arg("hi") = py::none(), py::arg("soft") = py::none(),
            "project plus the record's fields (checked arrays from SafetyProjector.project): (a_safe, status, "
            "iterations, solve_time_us, reason, active, slack, max_violation, box_active)")
       .def("solve", [](OsqpProjector& p, const py::object& a_raw, const py::object& G, const py::object& h,
-                       std::array<double, 2> lo, std::array<double, 2> hi) {
+                       std::array<double, 2> lo, std::array<double, 2> hi, const py::object& soft) {
              auto a = CArr::ensure(a_raw);
              auto Ga = CArr::ensure(G);
              auto ha = CArr::ensure(h);
@@ -350,13 +375,23 @@ void register_safety(py::module_& m) {
              if (!Ga || Ga.ndim() != 2 || Ga.shape(1) != 2 || !ha || ha.ndim() != 1 || ha.shape(0) != Ga.shape(0))
                throw std::invalid_argument("G, h: expected shapes (k, 2), (k,)");
              if (Ga.shape(0) > p.settings().max_rows) throw std::invalid_argument("G: more rows than max_rows");
+             CArr wk;
+             const double* pw = opt_soft(soft, wk, Ga.shape(0), -1);
+             if (pw) {
+               bool any = false;
+               for (py::ssize_t i = 0; i < Ga.shape(0); ++i) {
+                 if (!std::isfinite(pw[i]) || pw[i] < 0.0) throw std::invalid_argument("soft: expected finite values >= 0");
+                 any = any || pw[i] > 0.0;
+               }
+               if (!any) pw = nullptr;
+             }
              ProjectionResult r;
              {
                py::gil_scoped_release release;
-               r = p.solve(a.data(), Ga.data(), ha.data(), static_cast<int>(Ga.shape(0)), lo.data(), hi.data());
+               r = p.solve(a.data(), Ga.data(), ha.data(), static_cast<int>(Ga.shape(0)), lo.data(), hi.data(), pw);
              }
              return py::make_tuple(vec2(r.a), static_cast<int>(r.status), r.reason, r.iterations);
-           }, py::arg("a_raw"), py::arg("G"), py::arg("h"), py::arg("lo"), py::arg("hi"),
+           }, py::arg("a_raw"), py::arg("G"), py::arg("h"), py::arg("lo"), py::arg("hi"), py::arg("soft") = py::none(),
            "steps 2-4 on finite rows with a_raw infeasible: (a, status code, reason, iterations)");
 
   py::class_<EnvProjection>(m, "EnvProjection", "One environment step's rows and projection result")
@@ -374,6 +409,11 @@ void register_safety(py::module_& m) {
         py::array_t<std::uint8_t> k(e.rows.size());
         std::copy(e.rows.kind.begin(), e.rows.kind.end(), k.mutable_data());
         return k;
+      })
+      .def_property_readonly("soft", [](const EnvProjection& e) {
+        py::array_t<double> w(e.rows.size());
+        std::copy(e.rows.soft.begin(), e.rows.soft.end(), w.mutable_data());
+        return w;
       })
       .def_property_readonly("a_raw", [](const EnvProjection& e) { return vec2(e.a_raw); })
       .def_property_readonly("a_safe", [](const EnvProjection& e) { return vec2(e.res.a); })
@@ -419,12 +459,12 @@ void register_safety(py::module_& m) {
                  threads);
            }), py::arg("n"), py::arg("max_rows") = 32, py::arg("lambda_safe") = 1.0,
            py::arg("lo") = std::array<double, 2>{-1.0, -1.0}, py::arg("hi") = std::array<double, 2>{1.0, 1.0},
-           py::arg("fallback") = std::array<double, 2>{0.0, 0.0}, py::arg("eps") = 1e-5, py::arg("max_iter") = 4000,
+           py::arg("fallback") = std::array<double, 2>{0.0, 0.0}, py::arg("eps") = 1e-4, py::arg("max_iter") = 4000,
            py::arg("tol") = 1e-9, py::arg("active_tol") = 1e-6, py::arg("exact_hard") = false, py::arg("threads") = 1)
       .def_property_readonly("n", &BatchOsqpProjector::size)
       .def("set_lambda_safe", &BatchOsqpProjector::set_lambda_safe, py::arg("lambda_safe"))
       .def("project", [](BatchOsqpProjector& bp, const py::object& a_raw, const py::object& A, const py::object& b,
-                         const py::object& used, const py::object& lo, const py::object& hi) {
+                         const py::object& used, const py::object& lo, const py::object& hi, const py::object& soft) {
              const py::ssize_t n = bp.size();
              auto a = CArr::ensure(a_raw);
              if (!a || a.ndim() != 2 || a.shape(0) != n || a.shape(1) != 2)
@@ -459,19 +499,21 @@ void register_safety(py::module_& m) {
              std::uint8_t* ps = status.mutable_data();
              std::int64_t* pi = iters.mutable_data();
              double* pt = times.mutable_data();
+             CArr wk;
+             const double* pw = opt_soft(soft, wk, n, M);
              {
                py::gil_scoped_release release;
-               bp.project(pa, pA, pb, static_cast<int>(M), pu, plo, phi, po, ps, pi, pt, reasons);
+               bp.project(pa, pA, pb, static_cast<int>(M), pu, plo, phi, po, ps, pi, pt, reasons, pw);
              }
              return py::make_tuple(out, status, iters, times, reasons);
            }, py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("used") = py::none(), py::arg("lo") = py::none(),
-           py::arg("hi") = py::none(),
+           py::arg("hi") = py::none(), py::arg("soft") = py::none(),
            "(a_safe (n, 2), status (n,) uint8, iterations (n,), solve_time_us (n,), reasons list)")
       .def("build_and_project", [](BatchOsqpProjector& bp, const std::vector<const SafetyConstraints*>& cons,
                                    const std::vector<const EnvCore*>& envs, const py::object& a_raw,
                                    py::array_t<double, py::array::c_style>& A, py::array_t<double, py::array::c_style>& b,
                                    py::array_t<std::uint8_t, py::array::c_style>& kind,
-                                   py::array_t<int, py::array::c_style>& count) {
+                                   py::array_t<int, py::array::c_style>& count, const py::object& soft) {
              const py::ssize_t n = bp.size();
              if (static_cast<py::ssize_t>(cons.size()) != n || static_cast<py::ssize_t>(envs.size()) != n)
                throw std::invalid_argument("constraints, envs: expected " + std::to_string(n) + " of each");
@@ -485,6 +527,14 @@ void register_safety(py::module_& m) {
              if (kind.ndim() != 2 || kind.shape(0) != n || kind.shape(1) != M)
                throw std::invalid_argument("kind: expected an (n, M) uint8 array");
              if (count.ndim() != 1 || count.shape(0) != n) throw std::invalid_argument("count: expected an (n,) int32 array");
+             double* pw = nullptr;
+             py::array_t<double, py::array::c_style> wa;
+             if (!soft.is_none()) {
+               wa = soft.cast<py::array_t<double, py::array::c_style>>();
+               if (wa.ndim() != 2 || wa.shape(0) != n || wa.shape(1) != M)
+                 throw std::invalid_argument("soft: expected an (n, M) float64 array");
+               pw = wa.mutable_data();
+             }
              py::array_t<double> out(std::vector<py::ssize_t>{n, 2});
              py::array_t<std::uint8_t> status(n);
              py::array_t<std::int64_t> iters(n);
@@ -502,12 +552,12 @@ void register_safety(py::module_& m) {
              {
                py::gil_scoped_release release;
                bp.build_and_project(cons.data(), envs.data(), pa, static_cast<int>(M), pA, pb, pk, pc, po, ps, pi, pt,
-                                    reasons);
+                                    reasons, pw);
              }
              return py::make_tuple(out, status, iters, times, reasons);
            }, py::arg("constraints"), py::arg("envs"), py::arg("a_raw"), py::arg("A"), py::arg("b"), py::arg("kind"),
-           py::arg("count"),
-           "builds every member's rows into A, b, kind, count and projects a_raw, in one call on the pool "
+           py::arg("count"), py::arg("soft") = py::none(),
+           "builds every member's rows into A, b, kind, count (and soft, when given) and projects a_raw, in one call on the pool "
            "(GIL released): (a_safe, status, iterations, solve_time_us, reasons)");
 
   m.def("build_many", [](const std::vector<const SafetyConstraints*>& cons, const std::vector<const EnvCore*>& envs,

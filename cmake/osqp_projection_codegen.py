@@ -54,6 +54,11 @@ def projection_problem(M: int):
     return P, np.zeros(n), A, l, u, Ax
 
 
+# OSQP's Ruiz equilibration passes (projection.py _OSQP_SCALING): 0, the rows are
+# normalised by the builder and P is the identity on a; scaling would redo the
+# equilibration of the updated A on every projection.
+SCALING = 0
+
 _DEF = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\s+(\w+)\s*(\[[^\]]*\])?\s*(=|;)")
 
 
@@ -89,10 +94,11 @@ def main(argv: list[str]) -> int:
     for M in shapes:
         P, q, A, l, u, Ax = projection_problem(M)
         s = osqp.OSQP()
-        # The settings of SafetyProjector (eps 1e-5, max_iter 4000: its defaults; the
-        # native projector overrides eps and max_iter per instance like the Python one).
+        # The settings of SafetyProjector (projection.py: eps and max_iter are overridden
+        # per instance like the Python one; rho, adaptive_rho and check_termination are set
+        # by the native projector's constructor from ProjectorSettings, scaling is baked).
         s.setup(P, q, A, l, u, verbose=False, polishing=False, eps_abs=1e-5, eps_rel=1e-5,
-                max_iter=4000, warm_starting=True)
+                max_iter=4000, warm_starting=True, scaling=SCALING)
         s._solver.update_data_mat(P_x=None, P_i=None, A_x=Ax, A_i=None)
         prefix = f"cdhqp{M}_"
         s.codegen(out, parameters="matrices", extension_name=None, prefix=prefix,

@@ -112,6 +112,7 @@ void SafetyParams::validate() const {
   require(nonneg(give_way_range), "give_way_range", "must be finite and >= 0");
   require(pos(give_way_tcpa), "give_way_tcpa", "must be finite and > 0");
   require(nonneg(give_way_cpa), "give_way_cpa", "must be finite and >= 0");
+  require(pos(give_way_penalty), "give_way_penalty", "must be finite and > 0");
   require(std::isfinite(head_on_angle) && head_on_angle > 0.0 && head_on_angle < kPi / 2, "head_on_angle",
           "must be in (0, pi/2)");
   for (int i = 0; i < 2; ++i) {
@@ -648,10 +649,12 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     }
     // The rule yields where it would forbid the only escape: it is kept only if the
     // other rows (and the box) leave a command with a_w <= 0 (P.give_way_yields).
-    if (give && P.give_way_yields &&
+    if (give && P.give_way_yields && !P.give_way_soft &&
         !feasible_2d(out, P.backup_credit ? a_b0 : 0.0, P.backup_credit ? a_b1 : 0.0, true))
       give = false;
-    if (give) out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN());
+    if (give)
+      out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN(), 1.0,
+              P.give_way_soft ? P.give_way_penalty : 0.0);
   }
 }
 

@@ -11,6 +11,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "cdhssrl/safety.hpp"
 #include "cdhssrl/simulator.hpp"  // ParallelFor
@@ -290,6 +291,124 @@ bool polish_soft(const double* a_raw, const double* G, const double* h, int k, c
   return false;
 }
 
+// Exact optimum of the mixed 2-D QP over the K rows (G, h, w), the box faces included:
+//   min |a - a_raw|^2 + sum_{w_r > 0} w_r max(0, g_r a - h_r)^2  s.t.  g_r a <= h_r (w_r == 0).
+// The objective is strictly convex and continuously differentiable, so a point that is
+// feasible for the hard rows and meets the KKT conditions with the exact gradient and
+// non-negative multipliers of at most two active hard rows is the optimum. Candidates:
+// the soft rows penalised (those violated at x, r > delta, plus every subset of the nearly
+// tight ones, |r| <= delta, at most 4), the hard rows active (none, one or two of those
+// with r >= -delta at x, at most 6). x null: every subset of the soft rows (at most 10)
+// and every hard row and pair (exhaustive). The first candidate that passes the KKT test
+// is returned (projection.py _polish_mixed, step for step).
+bool polish_mixed(const double* a_raw, const double* G, const double* h, const double* w, int K, const double* x,
+                  double delta, std::array<double, 2>& out) {
+  std::vector<int> V, T, Hs;
+  for (int r = 0; r < K; ++r) {
+    const double rr = x ? G[2 * r] * x[0] + G[2 * r + 1] * x[1] - h[r] : 0.0;
+    if (w[r] > 0.0) {
+      if (x && rr > delta) V.push_back(r);
+      else if (!x || rr >= -delta) T.push_back(r);
+    } else if (!x || rr >= -delta) {
+      Hs.push_back(r);
+    }
+  }
+  if (x && (T.size() > 4 || Hs.size() > 6)) return false;
+  if (!x && T.size() > 10) return false;
+  const double ftol = kPolishTol * (1.0 + max_abs(h, K));
+  const int nh = static_cast<int>(Hs.size());
+  // Active sets of the hard rows (indices into Hs): none, each one, each pair.
+  std::vector<std::pair<int, int>> act;
+  act.reserve(static_cast<size_t>(1 + nh + nh * (nh - 1) / 2));
+  act.emplace_back(-1, -1);
+  for (int i = 0; i < nh; ++i) act.emplace_back(i, -1);
+  for (int i = 0; i < nh; ++i)
+    for (int j = i + 1; j < nh; ++j) act.emplace_back(i, j);
+  for (int mask = 0; mask < (1 << T.size()); ++mask) {
+    double H00 = 1.0, H01 = 0.0, H11 = 1.0, r0 = a_raw[0], r1 = a_raw[1];
+    auto add = [&](int r) {
+      const double g0 = G[2 * r], g1 = G[2 * r + 1], ww = w[r];
+      H00 += ww * g0 * g0;
+      H01 += ww * g0 * g1;
+      H11 += ww * g1 * g1;
+      r0 += ww * h[r] * g0;
+      r1 += ww * h[r] * g1;
+    };
+    for (int r : V) add(r);
+    for (size_t t = 0; t < T.size(); ++t)
+      if (mask & (1 << t)) add(T[t]);
+    const double det = H00 * H11 - H01 * H01;
+    for (size_t t = 0; t < act.size(); ++t) {
+        const int i = act[t].first, jj = act[t].second;
+        double c0, c1;
+        if (i < 0) {
+          c0 = (H11 * r0 - H01 * r1) / det;
+          c1 = (H00 * r1 - H01 * r0) / det;
+        } else if (jj < 0) {
+          const int a = Hs[static_cast<size_t>(i)];
+          const double g0 = G[2 * a], g1 = G[2 * a + 1];
+          // H^{-1} r and H^{-1} g.
+          const double y0 = (H11 * r0 - H01 * r1) / det, y1 = (H00 * r1 - H01 * r0) / det;
+          const double z0 = (H11 * g0 - H01 * g1) / det, z1 = (H00 * g1 - H01 * g0) / det;
+          const double gz = g0 * z0 + g1 * z1;
+          if (!(gz > 1e-24)) continue;
+          const double mu = (g0 * y0 + g1 * y1 - h[a]) / gz;
+          c0 = y0 - mu * z0;
+          c1 = y1 - mu * z1;
+        } else {
+          const int a = Hs[static_cast<size_t>(i)], bb = Hs[static_cast<size_t>(jj)];
+          const double g0 = G[2 * a], g1 = G[2 * a + 1], f0 = G[2 * bb], f1 = G[2 * bb + 1];
+          const double dd = g0 * f1 - g1 * f0;
+          if (!(std::fabs(dd) > 1e-12 * std::sqrt((g0 * g0 + g1 * g1) * (f0 * f0 + f1 * f1)))) continue;
+          c0 = (h[a] * f1 - h[bb] * g1) / dd;
+          c1 = (g0 * h[bb] - f0 * h[a]) / dd;
+        }
+        if (!std::isfinite(c0) || !std::isfinite(c1)) continue;
+        // Hard rows feasible; exact half-gradient of the objective and its scale.
+        double d0 = c0 - a_raw[0], d1 = c1 - a_raw[1];
+        double sc = 1.0 + std::fabs(d0) + std::fabs(d1);
+        bool feas = true;
+        for (int r = 0; r < K && feas; ++r) {
+          const double rr = G[2 * r] * c0 + G[2 * r + 1] * c1 - h[r];
+          if (w[r] > 0.0) {
+            if (rr > 0.0) {
+              const double gn = std::fabs(G[2 * r]) + std::fabs(G[2 * r + 1]);
+              d0 += w[r] * rr * G[2 * r];
+              d1 += w[r] * rr * G[2 * r + 1];
+              // + the rounding of w r: c is solved through I + w g g^T (condition ~ w)
+              sc += w[r] * rr * gn + 1e-6 * w[r] * w[r] * gn * gn * (1.0 + std::fabs(c0) + std::fabs(c1) + std::fabs(h[r]));
+            }
+          } else if (rr > ftol) {
+            feas = false;
+          }
+        }
+        if (!feas) continue;
+        const double tol = 1e-9 * sc;
+        bool ok;
+        if (i < 0) {
+          ok = std::fabs(d0) <= tol && std::fabs(d1) <= tol;
+        } else if (jj < 0) {
+          const int a = Hs[static_cast<size_t>(i)];
+          const double g0 = G[2 * a], g1 = G[2 * a + 1];
+          const double mu = -(d0 * g0 + d1 * g1) / (g0 * g0 + g1 * g1);
+          ok = mu >= -tol && std::fabs(d0 + mu * g0) <= tol && std::fabs(d1 + mu * g1) <= tol;
+        } else {
+          const int a = Hs[static_cast<size_t>(i)], bb = Hs[static_cast<size_t>(jj)];
+          const double g0 = G[2 * a], g1 = G[2 * a + 1], f0 = G[2 * bb], f1 = G[2 * bb + 1];
+          const double dd = g0 * f1 - g1 * f0;
+          // [g f] mu = -d
+          const double mu0 = (-d0 * f1 + d1 * f0) / dd, mu1 = (-g0 * d1 + g1 * d0) / dd;
+          ok = mu0 >= -tol && mu1 >= -tol;
+        }
+        if (ok) {
+          out = {c0, c1};
+          return true;
+        }
+      }
+  }
+  return false;
+}
+
 }  // namespace
 
 void ProjectorSettings::validate() const {
@@ -303,6 +422,8 @@ void ProjectorSettings::validate() const {
   }
   if (!std::isfinite(eps) || !(eps > 0.0)) throw std::invalid_argument("eps: expected a positive number");
   if (max_iter < 1) throw std::invalid_argument("max_iter: expected >= 1");
+  if (check_termination < 1) throw std::invalid_argument("check_termination: expected >= 1");
+  if (!std::isfinite(rho) || !(rho > 0.0)) throw std::invalid_argument("rho: expected a positive number");
   if (!std::isfinite(tol) || tol < 0.0) throw std::invalid_argument("tol: expected a non-negative number");
   if (!std::isfinite(active_tol) || active_tol < 0.0)
     throw std::invalid_argument("active_tol: expected a non-negative number");
@@ -310,7 +431,7 @@ void ProjectorSettings::validate() const {
 
 struct OsqpProjector::Impl {
   Clone ws;
-  std::vector<double> q, l, u, Ax, x0, y0;
+  std::vector<double> q, l, u, Ax, Px, x0, y0;
   std::array<double, 4> box_key{};
   bool need_reset = false;
   ~Impl() { std::free(ws.block); }
@@ -364,15 +485,21 @@ OsqpProjector::OsqpProjector(const ProjectorSettings& settings) : s_(settings), 
   }
   I.x0.assign(static_cast<size_t>(n), 0.0);
   I.y0.assign(static_cast<size_t>(m), 0.0);
+  I.Px.assign(static_cast<size_t>(n), s_.lambda_safe);
+  I.Px[0] = I.Px[1] = 1.0;
   OSQPSolver* S = I.ws.solver;
   OSQPSettings st = *S->settings;
   st.eps_abs = s_.eps;
   st.eps_rel = s_.eps;
   st.max_iter = s_.max_iter;
+  st.check_termination = s_.check_termination;
   st.warm_starting = 1;
   st.verbose = 0;
   st.polishing = 0;
   if (osqp_update_settings(S, &st) != 0) throw std::runtime_error("osqp: update_settings failed");
+  // osqp_update_settings leaves adaptive_rho alone; the workspace is a private copy.
+  if (!s_.adaptive_rho) S->settings->adaptive_rho = 0;
+  if (s_.rho != S->settings->rho && osqp_update_rho(S, s_.rho) != 0) throw std::runtime_error("osqp: update_rho failed");
   // The template was generated for the box [-1, 1]^2 and lambda_safe = 1.
   if (s_.lo[0] != -1.0 || s_.lo[1] != -1.0 || s_.hi[0] != 1.0 || s_.hi[1] != 1.0)
     if (osqp_update_data_vec(S, nullptr, I.l.data(), I.u.data()) != 0)
@@ -386,6 +513,7 @@ OsqpProjector::OsqpProjector(const ProjectorSettings& settings) : s_(settings), 
   }
   G_.reserve(static_cast<size_t>(2 * (M + 4)));
   h_.reserve(static_cast<size_t>(M + 4));
+  w_.reserve(static_cast<size_t>(M + 4));
 }
 
 OsqpProjector::~OsqpProjector() = default;
@@ -396,18 +524,22 @@ void OsqpProjector::set_lambda_safe(double lam) {
   if (lam == s_.lambda_safe) return;
   s_.lambda_safe = lam;
   const int n = 2 + cap_;
-  std::vector<double> Px(static_cast<size_t>(n), lam);
+  std::vector<double>& Px = impl_->Px;
+  std::fill(Px.begin(), Px.end(), lam);
   Px[0] = Px[1] = 1.0;
   if (osqp_update_data_mat(impl_->ws.solver, Px.data(), nullptr, n, nullptr, nullptr, 0) != 0)
     throw std::runtime_error("osqp: update of lambda_safe failed");
 }
 
 ProjectionResult OsqpProjector::project(const double* a_raw, const ConstraintSet& rows) {
-  return project(a_raw, rows.A.data(), rows.b.data(), rows.size(), nullptr, rows.lo.data(), rows.hi.data());
+  const bool soft = rows.soft.size() == static_cast<size_t>(rows.size()) && rows.has_soft();
+  return project(a_raw, rows.A.data(), rows.b.data(), rows.size(), nullptr, rows.lo.data(), rows.hi.data(),
+                 soft ? rows.soft.data() : nullptr);
 }
 
 ProjectionResult OsqpProjector::project(const double* a_raw, const double* A, const double* b, int m,
-                                        const std::uint8_t* used, const double* lo_in, const double* hi_in) {
+                                        const std::uint8_t* used, const double* lo_in, const double* hi_in,
+                                        const double* soft) {
   if (!std::isfinite(a_raw[0]) || !std::isfinite(a_raw[1]))
     throw std::invalid_argument("a_raw: must be finite (a policy bug?)");
   if (m < 0 || m > s_.max_rows)
@@ -421,7 +553,9 @@ ProjectionResult OsqpProjector::project(const double* a_raw, const double* A, co
   }
   G_.clear();
   h_.clear();
+  w_.clear();
   bool finite = true;
+  bool any_soft = false;
   double rmax = -std::numeric_limits<double>::infinity();
   for (int r = 0; r < m; ++r) {
     if (used && !used[r]) continue;
@@ -430,6 +564,10 @@ ProjectionResult OsqpProjector::project(const double* a_raw, const double* A, co
     G_.push_back(g0);
     G_.push_back(g1);
     h_.push_back(hh);
+    const double ww = soft ? soft[r] : 0.0;
+    if (!std::isfinite(ww) || ww < 0.0) finite = false;
+    any_soft = any_soft || ww > 0.0;
+    w_.push_back(ww);
     rmax = std::max(rmax, g0 * a_raw[0] + g1 * a_raw[1] - hh);
   }
   ProjectionResult res;
@@ -445,13 +583,13 @@ ProjectionResult OsqpProjector::project(const double* a_raw, const double* A, co
     return res;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  res = solve(a_raw, G_.data(), h_.data(), static_cast<int>(h_.size()), lo, hi);
+  res = solve(a_raw, G_.data(), h_.data(), static_cast<int>(h_.size()), lo, hi, any_soft ? w_.data() : nullptr);
   res.solve_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
 
 ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, const double* h, int k, const double* lo,
-                                      const double* hi) {
+                                      const double* hi, const double* w) {
   Impl& I = *impl_;
   OSQPSolver* S = I.ws.solver;
   const int M = cap_;
@@ -478,7 +616,18 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
     I.Ax[static_cast<size_t>(i)] = row ? G[2 * i] : 0.0;
     I.Ax[static_cast<size_t>(M + 1 + i)] = row ? G[2 * i + 1] : 0.0;
     I.u[static_cast<size_t>(i)] = row ? h[i] : kInf;
-    I.u[static_cast<size_t>(M + 2 + i)] = 0.0;  // hard
+    // hard: slack fixed at 0; soft: slack free with its own penalty in P
+    const bool sft = w && row && w[i] > 0.0;
+    I.u[static_cast<size_t>(M + 2 + i)] = sft ? kInf : 0.0;
+  }
+  // P = diag(1, 1, p_1 .. p_M): a soft row's penalty, lambda_safe for the others.
+  bool p_new = false;
+  for (int i = 0; i < M; ++i) {
+    const double pv = (w && i < k && w[i] > 0.0) ? w[i] : s_.lambda_safe;
+    if (I.Px[static_cast<size_t>(2 + i)] != pv) {
+      I.Px[static_cast<size_t>(2 + i)] = pv;
+      p_new = true;
+    }
   }
   I.q[0] = -a_raw[0];
   I.q[1] = -a_raw[1];
@@ -495,8 +644,21 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
   hb[static_cast<size_t>(k + 1)] = hi[1];
   hb[static_cast<size_t>(k + 2)] = -lo[0];
   hb[static_cast<size_t>(k + 3)] = -lo[1];
+  // Penalties of the rows with the box (0: hard) for the mixed polish.
+  std::vector<double> wb;
+  if (w) {
+    wb.assign(static_cast<size_t>(K), 0.0);
+    std::copy(w, w + k, wb.begin());
+  }
 
-  if (s_.exact_hard) {
+  if (s_.exact_hard && w) {
+    std::array<double, 2> c;
+    if (polish_mixed(a_raw, Gb.data(), hb.data(), wb.data(), K, nullptr, 0.0, c)) {
+      res.a = {clampd(c[0], lo[0], hi[0]), clampd(c[1], lo[1], hi[1])};
+      res.status = ProjectionStatus::Projected;
+      return res;
+    }
+  } else if (s_.exact_hard) {
     std::array<double, 2> c;
     if (enumerate_nearest(a_raw, Gb.data(), hb.data(), K, c)) {
       res.a = {clampd(c[0], lo[0], hi[0]), clampd(c[1], lo[1], hi[1])};
@@ -506,7 +668,9 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
     // Contradictory rows: the soft QP below, after the data update.
   }
   int rc = osqp_update_data_vec(S, I.q.data(), l_new, I.u.data());
-  if (rc == 0) rc = osqp_update_data_mat(S, nullptr, nullptr, 0, I.Ax.data(), nullptr, static_cast<OSQPInt>(I.Ax.size()));
+  if (rc == 0)
+    rc = osqp_update_data_mat(S, p_new ? I.Px.data() : nullptr, nullptr, p_new ? static_cast<OSQPInt>(I.Px.size()) : 0,
+                              I.Ax.data(), nullptr, static_cast<OSQPInt>(I.Ax.size()));
   if (rc != 0) return fallback("solver_error: osqp update returned " + std::to_string(rc));
   std::string status;
   if (s_.exact_hard) {
@@ -527,17 +691,24 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
     const double* x = S->solution->x;
     std::array<double, 2> a{clampd(x[0], lo[0], hi[0]), clampd(x[1], lo[1], hi[1])};
     std::array<double, 2> c;
-    if (polish(a_raw, Gb.data(), hb.data(), K, a.data(), 100.0 * s_.eps + 1e-9, std::max(1e-3, 100.0 * s_.eps), c)) {
+    const bool ok = w ? (polish_mixed(a_raw, Gb.data(), hb.data(), wb.data(), K, a.data(),
+                                      std::max(1e-3, 100.0 * s_.eps), c) ||
+                         polish_mixed(a_raw, Gb.data(), hb.data(), wb.data(), K, nullptr, 0.0, c))
+                      : polish(a_raw, Gb.data(), hb.data(), K, a.data(), 100.0 * s_.eps + 1e-9,
+                               std::max(1e-3, 100.0 * s_.eps), c);
+    if (ok) {
       res.a = {clampd(c[0], lo[0], hi[0]), clampd(c[1], lo[1], hi[1])};
       res.status = ProjectionStatus::Projected;
       return res;
     }
-    double viol = 0.0;
-    if (k) {
-      viol = -std::numeric_limits<double>::infinity();
-      for (int r = 0; r < k; ++r) viol = std::max(viol, G[2 * r] * a[0] + G[2 * r + 1] * a[1] - h[r]);
-    }
-    if (status == "solved" || viol <= 10.0 * s_.eps) {
+    double viol = 0.0;  // over the hard rows
+    for (int r = 0; r < k; ++r)
+      if (!(w && w[r] > 0.0)) viol = std::max(viol, G[2 * r] * a[0] + G[2 * r + 1] * a[1] - h[r]);
+    // No exact candidate: without soft rows the enumeration was exhaustive, so the hard
+    // rows contradict each other (to 1e-9) whatever OSQP's verdict at its tolerance: the
+    // relaxed QP. With soft rows (the mixed polish may miss on extreme penalties) an
+    // iterate that meets the hard rows to 10 eps is kept.
+    if (w && (status == "solved" || viol <= 10.0 * s_.eps)) {
       res.a = a;
       res.status = ProjectionStatus::Projected;
       return res;
@@ -547,7 +718,8 @@ ProjectionResult OsqpProjector::solve(const double* a_raw, const double* G, cons
   if (status != "primal infeasible" && status != "primal infeasible inaccurate") {
     I.need_reset = true;
     std::array<double, 2> c;
-    if (enumerate_nearest(a_raw, Gb.data(), hb.data(), K, c)) {
+    if (w ? polish_mixed(a_raw, Gb.data(), hb.data(), wb.data(), K, nullptr, 0.0, c)
+          : enumerate_nearest(a_raw, Gb.data(), hb.data(), K, c)) {
       res.a = {clampd(c[0], lo[0], hi[0]), clampd(c[1], lo[1], hi[1])};
       res.status = ProjectionStatus::Projected;
       res.reason = "enumerated after: " + status;
@@ -572,7 +744,14 @@ soft:
   if (solved(status) && std::isfinite(x[0]) && std::isfinite(x[1])) {
     res.a = {clampd(x[0], lo[0], hi[0]), clampd(x[1], lo[1], hi[1])};
     std::array<double, 2> c;
-    if (polish_soft(a_raw, G, h, k, lo, hi, s_.lambda_safe, res.a.data(), std::max(1e-3, 100.0 * s_.eps), c)) res.a = c;
+    if (w) {
+      // Every row penalised: the soft rows by their own weight, the others by lambda_safe.
+      for (int r = 0; r < k; ++r) wb[static_cast<size_t>(r)] = w[r] > 0.0 ? w[r] : s_.lambda_safe;
+      if (polish_mixed(a_raw, Gb.data(), hb.data(), wb.data(), K, res.a.data(), std::max(1e-3, 100.0 * s_.eps), c))
+        res.a = {clampd(c[0], lo[0], hi[0]), clampd(c[1], lo[1], hi[1])};
+    } else if (polish_soft(a_raw, G, h, k, lo, hi, s_.lambda_safe, res.a.data(), std::max(1e-3, 100.0 * s_.eps), c)) {
+      res.a = c;
+    }
     res.status = ProjectionStatus::Relaxed;
     return res;
   }
@@ -599,7 +778,7 @@ void BatchOsqpProjector::set_lambda_safe(double lam) {
 void BatchOsqpProjector::project(const double* a_raw, const double* A, const double* b, int M,
                                  const std::uint8_t* used, const double* lo, const double* hi, double* out,
                                  std::uint8_t* status, std::int64_t* iterations, double* solve_time_us,
-                                 std::vector<std::string>& reasons) {
+                                 std::vector<std::string>& reasons, const double* soft) {
   const int n = size();
   reasons.assign(static_cast<size_t>(n), std::string());
   for (int i = 0; i < n; ++i)
@@ -609,7 +788,8 @@ void BatchOsqpProjector::project(const double* a_raw, const double* A, const dou
     for (int i = i0; i < i1; ++i) {
       const ProjectionResult r = members_[static_cast<size_t>(i)]->project(
           a_raw + 2 * i, A + static_cast<size_t>(i) * M * 2, b + static_cast<size_t>(i) * M, M,
-          used ? used + static_cast<size_t>(i) * M : nullptr, lo, hi);
+          used ? used + static_cast<size_t>(i) * M : nullptr, lo, hi,
+          soft ? soft + static_cast<size_t>(i) * M : nullptr);
       out[2 * i] = r.a[0];
       out[2 * i + 1] = r.a[1];
       status[i] = static_cast<std::uint8_t>(r.status);
@@ -623,7 +803,7 @@ void BatchOsqpProjector::project(const double* a_raw, const double* A, const dou
 void BatchOsqpProjector::build_and_project(const SafetyConstraints* const* cons, const EnvCore* const* envs,
                                            const double* a_raw, int M, double* A, double* b, std::uint8_t* kind,
                                            int* count, double* out, std::uint8_t* status, std::int64_t* iterations,
-                                           double* solve_time_us, std::vector<std::string>& reasons) {
+                                           double* solve_time_us, std::vector<std::string>& reasons, double* soft) {
   const int n = size();
   reasons.assign(static_cast<size_t>(n), std::string());
   for (int i = 0; i < n; ++i) {
@@ -660,6 +840,7 @@ void BatchOsqpProjector::build_and_project(const SafetyConstraints* const* cons,
         std::copy(cs.A.begin(), cs.A.end(), A + static_cast<size_t>(i) * M * 2);
         std::copy(cs.b.begin(), cs.b.end(), b + static_cast<size_t>(i) * M);
         std::copy(cs.kind.begin(), cs.kind.end(), kind + static_cast<size_t>(i) * M);
+        if (soft) std::copy(cs.soft.begin(), cs.soft.end(), soft + static_cast<size_t>(i) * M);
         count[i] = m;
         r = p.project(a_raw + 2 * i, cs);
       }

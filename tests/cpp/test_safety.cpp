@@ -433,10 +433,12 @@ TEST(SafetyConstraints, GiveWayYieldsWhereItWouldForbidTheOnlyEscape) {
   o(18, 10) = 1;  // x in [5, 5.5), y in [9, 9.5)
   auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand, o);
   auto obs = obs_buf();
-  SafetyParams strict;
+  SafetyParams hard, strict;
+  hard.give_way_soft = false;  // the yielding applies to the hard row
+  strict.give_way_soft = false;
   strict.give_way_yields = false;
   auto tmod = std::make_shared<const TerrainModel>(t);
-  SafetyConstraints sc(tmod, RobotParams()), sc_strict(tmod, RobotParams(), strict);
+  SafetyConstraints sc(tmod, RobotParams(), hard), sc_strict(tmod, RobotParams(), strict), sc_soft(tmod, RobotParams());
   auto rows = [&](const SafetyConstraints& b, double y) {
     EnvCore env = make_env(t);
     env.set_vessels({VesselSpec::line(10.0, y, 3.14159265358979, 1.0, 1.0)});
@@ -460,6 +462,25 @@ TEST(SafetyConstraints, GiveWayYieldsWhereItWouldForbidTheOnlyEscape) {
   EXPECT_FALSE(strict_ok);
   // Clear of the obstacle (1 m farther to port) the rule stays.
   EXPECT_EQ(count_kind(rows(sc, 10.79), ConstraintKind::GiveWay), 1);
+  // The soft row (the default): kept, with the penalty and no yielding; it forbids
+  // nothing, so the hard rows alone leave the port turn.
+  const ConstraintSet soft_rows = rows(sc_soft, 9.79);
+  ASSERT_EQ(count_kind(soft_rows, ConstraintKind::GiveWay), 1);
+  ASSERT_EQ(soft_rows.soft.size(), static_cast<size_t>(soft_rows.size()));
+  bool soft_port_ok = false;
+  for (int r = 0; r < soft_rows.size(); ++r)
+    EXPECT_EQ(soft_rows.soft[r], soft_rows.kind[r] == static_cast<std::uint8_t>(ConstraintKind::GiveWay)
+                                     ? SafetyParams().give_way_penalty : 0.0);
+  for (int i = 0; i <= 40; ++i)
+    for (int j = 0; j <= 40; ++j) {
+      const double av = -1.0 + 0.05 * i, aw = -1.0 + 0.05 * j;
+      bool ok = true;
+      for (int r = 0; r < soft_rows.size(); ++r)
+        if (soft_rows.soft[r] == 0.0 && soft_rows.A[2 * r] * av + soft_rows.A[2 * r + 1] * aw > soft_rows.b[r] + 1e-9)
+          ok = false;
+      soft_port_ok |= ok && aw > 0.0;
+    }
+  EXPECT_TRUE(soft_port_ok);
 }
 
 TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {

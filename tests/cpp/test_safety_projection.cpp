@@ -194,3 +194,43 @@ TEST(SafetyProjection, ClonedWorkspacesAreIndependentAndBatchEqualsSingles) {
   EXPECT_GT(solved, 10);
   EXPECT_GT(relaxed, 2);
 }
+
+TEST(SafetyProjection, SoftRowsArePenalisedAndNeverInfeasible) {
+  for (bool exact : {false, true}) {
+    ProjectorSettings s = settings(4);
+    s.exact_hard = exact;
+    OsqpProjector p(s);
+    {  // a soft row w <= 0 with penalty c, nothing else binds: w = 0.6 / (1 + c)
+      for (double c : {0.5, 4.0, 100.0}) {
+        const double a[2] = {0.3, 0.6}, A[2] = {0.0, 1.0}, b[1] = {0.0}, w[1] = {c};
+        const ProjectionResult r = p.project(a, A, b, 1, nullptr, nullptr, nullptr, w);
+        EXPECT_EQ(r.status, ProjectionStatus::Projected);
+        EXPECT_NEAR(r.a[0], 0.3, 1e-9);
+        EXPECT_NEAR(r.a[1], 0.6 / (1.0 + c), 1e-9) << c << " exact " << exact;
+      }
+    }
+    {  // the soft row w <= 0 against a hard row w >= 0.4: projected (not relaxed), w = 0.4
+      const double a[2] = {0.3, 0.6}, A[4] = {0.0, 1.0, 0.0, -1.0}, b[2] = {0.0, -0.4}, w[2] = {10.0, 0.0};
+      const ProjectionResult r = p.project(a, A, b, 2, nullptr, nullptr, nullptr, w);
+      EXPECT_EQ(r.status, ProjectionStatus::Projected);
+      EXPECT_NEAR(r.a[1], 0.4, 1e-9);
+      // the same row hard: the rows contradict each other, the relaxed QP
+      const double h[2] = {0.0, 0.0};
+      EXPECT_EQ(p.project(a, A, b, 2, nullptr, nullptr, nullptr, h).status, ProjectionStatus::Relaxed);
+    }
+    {  // a hard row v + w <= 0.2 and the soft w <= 0 (c = 1) from (0.5, 0.5):
+      // on the line v = 0.2 - w, min (0.3 + w)^2 + (w - 0.5)^2 + w^2 -> w = 0.2 / 3
+      const double a[2] = {0.5, 0.5}, A[4] = {1.0, 1.0, 0.0, 1.0}, b[2] = {0.2, 0.0}, w[2] = {0.0, 1.0};
+      const ProjectionResult r = p.project(a, A, b, 2, nullptr, nullptr, nullptr, w);
+      EXPECT_EQ(r.status, ProjectionStatus::Projected);
+      EXPECT_NEAR(r.a[1], 0.2 / 3.0, 1e-9);
+      EXPECT_NEAR(r.a[0], 0.2 - 0.2 / 3.0, 1e-9);
+    }
+    {  // a negative penalty is a broken row
+      const double a[2] = {0.3, 0.6}, A[2] = {0.0, 1.0}, b[1] = {0.0}, w[1] = {-1.0};
+      const ProjectionResult r = p.project(a, A, b, 1, nullptr, nullptr, nullptr, w);
+      EXPECT_EQ(r.status, ProjectionStatus::Fallback);
+      EXPECT_EQ(r.reason, "invalid_constraints");
+    }
+  }
+}

@@ -181,9 +181,9 @@ def test_native_equals_python_on_recorded_states():
     solved = 0
     for rows, a in states:
         for cmd in (a, rng.uniform(-1.0, 1.0, 2)):
-            y, ry = ref.project(cmd, rows.A, rows.b, kinds=rows.kind)
+            y, ry = ref.project(cmd, rows.A, rows.b, kinds=rows.kind, soft=rows.soft)
             for p in (nat, exa, pex):
-                x, rx = p.project(cmd, rows.A, rows.b, kinds=rows.kind)
+                x, rx = p.project(cmd, rows.A, rows.b, kinds=rows.kind, soft=rows.soft)
                 assert rx.status == ry.status
                 assert np.abs(x - y).max() <= TOL
                 assert rx.active_kinds == ry.active_kinds
@@ -204,7 +204,7 @@ def test_wrapper_one_call_equals_rows_plus_reference():
     for _ in range(200):
         cmd = np.asarray(pol.act(obs), dtype=np.float64)
         rows = env.builder.rows(env)
-        y, ry = ref.project(cmd, rows.A, rows.b, kinds=rows.kind)
+        y, ry = ref.project(cmd, rows.A, rows.b, kinds=rows.kind, soft=rows.soft)
         obs, _, term, trunc, info = env.step(cmd.astype(np.float32))
         rec = env.last_record
         assert rec.status == ry.status == info["safety"]["status"]

@@ -41,8 +41,12 @@
 ///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
 ///  - give_way: in water, a vessel on a collision course head-on or crossing from
 ///    starboard, with the closest approach within give_way_tcpa, forbids turning to port:
-///    a_w <= 0 (COLREGs rules 14 and 15); with give_way_yields it is left out where the
-///    other rows leave no command with a_w <= 0.
+///    a_w <= 0 (COLREGs rules 14 and 15). With give_way_soft (the default) the row is
+///    soft: its violation s costs give_way_penalty s^2 in the projection's objective
+///    (a penalised slack of its own, apart from lambda_safe's relaxation of the hard rows),
+///    so it bends the command towards starboard but never makes the QP infeasible nor
+///    forbids the only escape; hard (give_way_soft = false), give_way_yields leaves it out
+///    where the other rows leave no command with a_w <= 0.
 /// Hazards are clustered by bearing: one row per angular sector around the robot (the
 /// sector's nearest hazard of each kind).
 
@@ -119,8 +123,16 @@ struct SafetyParams {
   double give_way_cpa = 3.0;     ///< ... and closer than this beyond both radii (m)
   double head_on_angle = 0.39269908169872414;  ///< head-on: bearing and reciprocal course within this (rad, 22.5 deg)
   /// The give-way row yields where it would forbid the only escape: it is left out when
-  /// the other rows and the box leave no command with a_w <= 0.
+  /// the other rows and the box leave no command with a_w <= 0 (hard rows only: a soft
+  /// row never forbids a command).
   bool give_way_yields = true;
+  /// The give-way row is a soft row (ConstraintSet::soft = give_way_penalty): the
+  /// projection minimises |a - a_raw|^2 + give_way_penalty max(0, a_w)^2 under the hard
+  /// rows; false: a hard row a_w <= 0.
+  bool give_way_soft = true;
+  /// Weight of the soft give-way row's squared violation (> 0; the row is scaled 1, so
+  /// a port turn a_w > 0 is cut to a_w / (1 + give_way_penalty) where nothing else binds).
+  double give_way_penalty = 4.0;
   // Box limits on the normalised command.
   std::array<double, 2> lo = {-1.0, -1.0};  ///< lower bounds of (a_v, a_w)
   std::array<double, 2> hi = {1.0, 1.0};    ///< upper bounds of (a_v, a_w)
@@ -141,24 +153,34 @@ struct ConstraintSet {
   std::vector<double> b;
   std::vector<std::uint8_t> kind;
   std::vector<double> distance;
+  /// Per row: 0 for a hard row, else the penalty w of a soft row (the projection adds
+  /// w max(0, A_i a - b_i)^2 to its objective instead of requiring A_i a <= b_i).
+  std::vector<double> soft;
   std::array<double, 2> lo = {-1.0, -1.0};
   std::array<double, 2> hi = {1.0, 1.0};
   /// @brief Number of rows.
   int size() const { return static_cast<int>(b.size()); }
   /// @brief Removes every row.
-  void clear() { A.clear(); b.clear(); kind.clear(); distance.clear(); }
+  void clear() { A.clear(); b.clear(); kind.clear(); distance.clear(); soft.clear(); }
+  /// @brief Whether any row is soft.
+  bool has_soft() const {
+    for (double w : soft)
+      if (w > 0.0) return true;
+    return false;
+  }
   /// @brief Appends a row.
   /// Rows are stored with |A_i| = scale (the kind's priority, 1 by default), so b_i /
   /// scale is the command-space distance to the row's boundary; when rows contradict
   /// each other the projection's slack penalty lambda_safe s_i^2 then weighs a unit of
   /// command-space violation by scale^2. A row with |A_i| ~ 0 (no command changes it) is
   /// dropped.
-  void add(double a0, double a1, double bb, ConstraintKind k, double d, double scale = 1.0) {
+  void add(double a0, double a1, double bb, ConstraintKind k, double d, double scale = 1.0, double soft_w = 0.0) {
     const double nrm = std::sqrt(a0 * a0 + a1 * a1);
     if (!(nrm > 1e-9)) return;
     const double f = scale / nrm;
     A.push_back(a0 * f); A.push_back(a1 * f); b.push_back(bb * f); kind.push_back(static_cast<std::uint8_t>(k));
     distance.push_back(d);
+    soft.push_back(soft_w);
   }
 };
 

@@ -12,7 +12,10 @@
 /// 2. projected: the hard QP solved by OSQP (variables z = (a, s), slack bounds 0), then
 ///    the exact closed-form active-set polish (2 variables: the optimum is a projection
 ///    onto one line or the intersection of two); OSQP stalling (maximum iterations) ->
-///    exhaustive enumeration, reason "enumerated after: <status>".
+///    exhaustive enumeration, reason "enumerated after: <status>". Soft rows (a penalty
+///    w_i > 0 per row, e.g. the give-way rule): their slack is free in this stage too and
+///    costs w_i s_i^2 (P's entry of s_i), so they bend the answer but never make the QP
+///    infeasible; the polish is then the exact KKT polish of the mixed QP (polish_mixed).
 /// 3. relaxed: the hard QP is primal infeasible: the soft QP
 ///    min |a - a_raw|^2 + lambda_safe |s|^2, A a <= b + s, s >= 0, the box.
 /// 4. fallback: non-finite rows (reason "invalid_constraints"), OSQP failing on the soft
@@ -47,8 +50,14 @@ struct ProjectorSettings {
   std::array<double, 2> lo = {-1.0, -1.0};  ///< box lower bounds
   std::array<double, 2> hi = {1.0, 1.0};    ///< box upper bounds
   std::array<double, 2> fallback = {0.0, 0.0};  ///< fallback command (clipped into the box)
-  double eps = 1e-5;                        ///< OSQP eps_abs = eps_rel
+  /// OSQP eps_abs = eps_rel. The answer is polished to the exact optimum either way;
+  /// eps only has to put OSQP's iterate near enough for the polish to pick the active
+  /// rows (docs/benchmarks.md, "OSQP settings of the hard QP").
+  double eps = 1e-4;
   int max_iter = 4000;                      ///< OSQP max_iter
+  int check_termination = 10;               ///< OSQP check_termination (iterations between checks)
+  bool adaptive_rho = false;                ///< OSQP adaptive_rho (a rho update refactorises the KKT matrix)
+  double rho = 0.3;                         ///< OSQP rho (ADMM step size; set once, osqp_update_rho)
   double tol = 1e-9;                        ///< feasibility tolerance of the fast path
   double active_tol = 1e-6;                 ///< a row is active when A_i a - b_i >= -active_tol
   /// Step 2 by exact enumeration instead of OSQP: with 2 variables the hard QP's optimum
@@ -80,15 +89,19 @@ class OsqpProjector {
   OsqpProjector& operator=(const OsqpProjector&) = delete;
 
   /// @brief Projects a_raw under rows A (m x 2, row-major) a <= b; used (m, nullable):
-  /// the rows taken (all when null). lo/hi (nullable): a box for this call.
+  /// the rows taken (all when null). lo/hi (nullable): a box for this call. soft (m,
+  /// nullable): 0 for a hard row, else the penalty w of a soft row (w max(0, A_i a - b_i)^2
+  /// added to the objective; never infeasible); a negative or non-finite w is an invalid
+  /// row (fallback "invalid_constraints").
   ProjectionResult project(const double* a_raw, const double* A, const double* b, int m,
                            const std::uint8_t* used = nullptr, const double* lo = nullptr,
-                           const double* hi = nullptr);
-  /// @brief The same for a ConstraintSet (its own box).
+                           const double* hi = nullptr, const double* soft = nullptr);
+  /// @brief The same for a ConstraintSet (its own box and soft rows).
   ProjectionResult project(const double* a_raw, const ConstraintSet& rows);
-  /// @brief Steps 2-4 on rows G (k x 2) a <= h, all finite, a_raw infeasible.
+  /// @brief Steps 2-4 on rows G (k x 2) a <= h, all finite, a_raw infeasible; w (k,
+  /// nullable) the soft rows' penalties (0: hard).
   ProjectionResult solve(const double* a_raw, const double* G, const double* h, int k, const double* lo,
-                         const double* hi);
+                         const double* hi, const double* w = nullptr);
   /// @brief Changes the soft-QP penalty (updates P in place).
   void set_lambda_safe(double lambda_safe);
   /// @brief The settings.
@@ -108,7 +121,7 @@ class OsqpProjector {
   ProjectorSettings s_;
   int cap_ = 0;
   std::unique_ptr<Impl> impl_;
-  std::vector<double> G_, h_;  // scratch: the used rows
+  std::vector<double> G_, h_, w_;  // scratch: the used rows
 };
 
 /// @brief n projectors behind one call that projects a batch on a thread pool.
@@ -117,19 +130,21 @@ class BatchOsqpProjector {
   BatchOsqpProjector(int n, const ProjectorSettings& settings, int threads = 1);
   ~BatchOsqpProjector();
   /// @brief Projects a_raw (n x 2) under A (n x M x 2) a <= b (n x M); used (n x M,
-  /// nullable); lo/hi (nullable) a box for all. Writes out (n x 2), status (n),
-  /// iterations (n), solve_time_us (n); reasons (n) are set for non-feasible members.
+  /// nullable); lo/hi (nullable) a box for all; soft (n x M, nullable) the soft rows'
+  /// penalties (0: hard). Writes out (n x 2), status (n), iterations (n), solve_time_us
+  /// (n); reasons (n) are set for non-feasible members.
   void project(const double* a_raw, const double* A, const double* b, int M, const std::uint8_t* used,
                const double* lo, const double* hi, double* out, std::uint8_t* status, std::int64_t* iterations,
-               double* solve_time_us, std::vector<std::string>& reasons);
+               double* solve_time_us, std::vector<std::string>& reasons, const double* soft = nullptr);
   /// @brief Builds the rows of n environments (cons[i] over envs[i]) into A (n x M x 2),
-  /// b (n x M), kind (n x M), count (n) and projects a_raw (n x 2) under them, all on
+  /// b (n x M), kind (n x M), count (n) (soft (n x M, nullable): the rows' soft
+  /// penalties, ConstraintSet::soft) and projects a_raw (n x 2) under them, all on
   /// the pool. A member whose state is not finite gets the fallback command (status
   /// fallback, reason "invalid_state", count 0); more than M rows throw.
   void build_and_project(const SafetyConstraints* const* cons, const EnvCore* const* envs, const double* a_raw,
                          int M, double* A, double* b, std::uint8_t* kind, int* count, double* out,
                          std::uint8_t* status, std::int64_t* iterations, double* solve_time_us,
-                         std::vector<std::string>& reasons);
+                         std::vector<std::string>& reasons, double* soft = nullptr);
   /// @brief Member i.
   OsqpProjector& member(int i) { return *members_[static_cast<size_t>(i)]; }
   /// @brief Number of members.

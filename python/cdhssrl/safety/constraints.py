@@ -55,7 +55,8 @@ def make_safety_params(**overrides: Any) -> Any:
 @dataclasses.dataclass(frozen=True)
 class Rows:
     """Constraint rows of one state: ``A`` (m, 2), ``b`` (m,), ``kind`` (m,) uint8 codes,
-    ``distance`` (m,) hazard distances (NaN for rows without one), box ``lo``, ``hi``."""
+    ``distance`` (m,) hazard distances (NaN for rows without one), box ``lo``, ``hi``,
+    ``soft`` (m,) the soft rows' penalties (0: a hard row; the give-way row by default)."""
 
     A: np.ndarray
     b: np.ndarray
@@ -63,14 +64,18 @@ class Rows:
     distance: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
+    soft: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.b.shape[0])
 
     def satisfied(self, a: np.ndarray, tol: float = 1e-6) -> bool:
-        """Whether the command ``a`` meets every row and the box within ``tol``."""
+        """Whether the command ``a`` meets every hard row and the box within ``tol`` (soft
+        rows only cost; they never forbid a command)."""
         a = np.asarray(a, dtype=np.float64)
-        return bool(np.all(self.A @ a <= self.b + tol) and np.all(a >= self.lo - tol) and np.all(a <= self.hi + tol))
+        hard = np.ones(len(self.b), dtype=bool) if self.soft is None else ~(self.soft > 0.0)
+        return bool(np.all((self.A @ a)[hard] <= self.b[hard] + tol) and np.all(a >= self.lo - tol)
+                    and np.all(a <= self.hi + tol))
 
 
 def _native_core(env: Any) -> Any:
@@ -118,12 +123,21 @@ class ConstraintBuilder:
         """The rows of the env's current state."""
         core = env if isinstance(env, _core.envs.EnvCore) else _native_core(env)
         d = self.native(core).build(core)
-        return Rows(d["A"], d["b"], d["kind"], d["distance"], d["lo"], d["hi"])
+        return Rows(d["A"], d["b"], d["kind"], d["distance"], d["lo"], d["hi"], d["soft"])
 
     def rows_into(self, env: Any, A: np.ndarray, b: np.ndarray, kind: np.ndarray) -> int:
         """Writes the rows into preallocated ``A`` (M, 2), ``b`` (M,), ``kind`` (M,); returns the count."""
         core = env if isinstance(env, _core.envs.EnvCore) else _native_core(env)
         return int(self.native(core).build_into(core, A, b, kind))
+
+    def soft_weights(self, kind: np.ndarray) -> np.ndarray:
+        """The soft penalties of rows of the given kind codes (what the native builder puts
+        in ``ConstraintSet::soft``): ``give_way_penalty`` for give-way rows when
+        ``give_way_soft``, else 0 (hard)."""
+        k = np.asarray(kind)
+        if not self.params.give_way_soft:
+            return np.zeros(k.shape)
+        return np.where(k == int(_core.safety.ConstraintKind.give_way), float(self.params.give_way_penalty), 0.0)
 
     def predict(self, env: Any, actions: np.ndarray) -> np.ndarray:
         """Predicted first contacts of commands held over the horizon: ``(k, 3)`` of

@@ -16,10 +16,16 @@ boundary; see :mod:`cdhssrl.safety.kinds`) come from the constraint builder, at 
    enumerated and the nearest one that satisfies every row to ~1e-9 is returned when it
    is at least as near as the OSQP iterate (up to the solver tolerance). If no candidate
    qualifies, all rows are enumerated; failing that the OSQP iterate (clipped into the
-   box) is returned, which satisfies the rows to the solver tolerance. When OSQP stops
+   box) is returned, which satisfies the rows to the solver tolerance (with soft rows;
+   without, no exact candidate means the rows contradict each other: step 3). When OSQP stops
    without a verdict (maximum iterations, e.g. on a sliver-thin feasible set) all
    rows are enumerated: a feasible candidate is the exact optimum (status projected,
    ``reason`` says so); none means the rows contradict each other (step 3).
+   **Soft rows** (``soft``: a penalty ``w_i > 0`` per row, the give-way rule by default):
+   their slack is free in this step too and costs ``w_i s_i^2`` (its own entry of ``P``,
+   apart from ``lambda_safe``), so they bend the answer towards them but never make the
+   QP infeasible; the answer is then polished to the mixed QP's exact optimum by its KKT
+   conditions (:func:`_polish_mixed`). In step 3 they keep their own penalty.
 3. **relaxed** - the hard QP is primal infeasible (contradictory rows): the soft QP
    ``min |a - a_raw|^2 + lambda_safe |s|^2  s.t.  A a <= b + s, s >= 0, lo <= a <= hi``
    is solved (``lambda_safe`` is the paper's safety-projection penalty, Table 7 studies
@@ -85,6 +91,16 @@ STATUSES: tuple[str, ...] = ("feasible", "projected", "relaxed", "fallback")
 FEASIBLE, PROJECTED, RELAXED, FALLBACK = range(4)
 
 _INF = 1e30  # OSQP_INFTY
+# OSQP settings of both backends (ProjectorSettings in safety_projection.hpp and the
+# build-time workspaces of cmake/osqp_projection_codegen.py hold the same): no Ruiz
+# equilibration (the builder normalises the rows, P is the identity on a; scaling redid
+# it on every update of A, 12 of the 20 us fixed cost), rho 0.3 fixed (no adaptive rho
+# refactorisation mid-solve), termination checked every 10 iterations. Measured in
+# docs/benchmarks.md, "OSQP settings of the hard QP".
+_OSQP_SCALING = 0
+_OSQP_RHO = 0.3
+_OSQP_ADAPTIVE_RHO = False
+_OSQP_CHECK_TERMINATION = 10
 _POLISH_TOL = 1e-9  # feasibility tolerance of a polished candidate (absolute, per row)
 _BOX_G = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # G a <= (hi, -lo)
 
@@ -378,6 +394,109 @@ def _polish_soft(a_raw: np.ndarray, G: np.ndarray, h: np.ndarray, lo: np.ndarray
     return None
 
 
+def _polish_mixed(a_raw: np.ndarray, G: np.ndarray, h: np.ndarray, w: np.ndarray,
+                  x: np.ndarray | None, delta: float) -> np.ndarray | None:
+    """Exact optimum of the mixed 2-D QP over the rows ``(G, h, w)`` (the box faces
+    included as hard rows): ``min |a - a_raw|^2 + sum_{w_r > 0} w_r max(0, g_r a - h_r)^2``
+    s.t. ``g_r a <= h_r`` where ``w_r == 0`` (the native core does the same, step for step).
+    Strictly convex and continuously differentiable, so a point feasible for the hard rows
+    that meets the KKT conditions with the exact gradient and non-negative multipliers of
+    at most two active hard rows is the optimum. Candidates: the soft rows penalised (those
+    violated at ``x``, ``r > delta``, plus every subset of the nearly tight ones, at most 4),
+    the hard rows active (none, one or two of those with ``r >= -delta`` at ``x``, at most
+    6); ``x=None``: every subset of the soft rows (at most 10), every hard row and pair.
+    The first candidate passing the KKT test is returned, ``None`` if none does."""
+    a0r, a1r = float(a_raw[0]), float(a_raw[1])
+    rows = [(float(G[i, 0]), float(G[i, 1]), float(h[i]), float(w[i])) for i in range(G.shape[0])]
+    V: list[int] = []
+    T: list[int] = []
+    Hs: list[int] = []
+    for i, (g0, g1, hh, ww) in enumerate(rows):
+        r = g0 * float(x[0]) + g1 * float(x[1]) - hh if x is not None else 0.0
+        if ww > 0.0:
+            if x is not None and r > delta:
+                V.append(i)
+            elif x is None or r >= -delta:
+                T.append(i)
+        elif x is None or r >= -delta:
+            Hs.append(i)
+    if x is not None and (len(T) > 4 or len(Hs) > 6):
+        return None
+    if x is None and len(T) > 10:
+        return None
+    ftol = _POLISH_TOL * (1.0 + max((abs(r[2]) for r in rows), default=0.0))
+    nh = len(Hs)
+    actives = [(-1, -1)] + [(i, -1) for i in range(nh)] + \
+        [(i, j) for i in range(nh) for j in range(i + 1, nh)]
+    for mask in range(1 << len(T)):
+        H00, H01, H11, r0, r1 = 1.0, 0.0, 1.0, a0r, a1r
+        for i in V + [T[t] for t in range(len(T)) if mask & (1 << t)]:
+            g0, g1, hh, ww = rows[i]
+            H00 += ww * g0 * g0
+            H01 += ww * g0 * g1
+            H11 += ww * g1 * g1
+            r0 += ww * hh * g0
+            r1 += ww * hh * g1
+        det = H00 * H11 - H01 * H01
+        for i, j in actives:
+            if i < 0:
+                c0 = (H11 * r0 - H01 * r1) / det
+                c1 = (H00 * r1 - H01 * r0) / det
+            elif j < 0:
+                g0, g1, ha, _ = rows[Hs[i]]
+                y0, y1 = (H11 * r0 - H01 * r1) / det, (H00 * r1 - H01 * r0) / det
+                z0, z1 = (H11 * g0 - H01 * g1) / det, (H00 * g1 - H01 * g0) / det
+                gz = g0 * z0 + g1 * z1
+                if not gz > 1e-24:
+                    continue
+                mu = (g0 * y0 + g1 * y1 - ha) / gz
+                c0, c1 = y0 - mu * z0, y1 - mu * z1
+            else:
+                g0, g1, ha, _ = rows[Hs[i]]
+                f0, f1, hb, _ = rows[Hs[j]]
+                dd = g0 * f1 - g1 * f0
+                if not abs(dd) > 1e-12 * math.sqrt((g0 * g0 + g1 * g1) * (f0 * f0 + f1 * f1)):
+                    continue
+                c0 = (ha * f1 - hb * g1) / dd
+                c1 = (g0 * hb - f0 * ha) / dd
+            if not (math.isfinite(c0) and math.isfinite(c1)):
+                continue
+            d0, d1 = c0 - a0r, c1 - a1r
+            sc = 1.0 + abs(d0) + abs(d1)
+            feas = True
+            for g0, g1, hh, ww in rows:
+                r = g0 * c0 + g1 * c1 - hh
+                if ww > 0.0:
+                    if r > 0.0:
+                        gn = abs(g0) + abs(g1)
+                        d0 += ww * r * g0
+                        d1 += ww * r * g1
+                        # + the rounding of w r: c is solved through I + w g g^T (condition ~ w)
+                        sc += ww * r * gn + 1e-6 * ww * ww * gn * gn * (1.0 + abs(c0) + abs(c1) + abs(hh))
+                elif r > ftol:
+                    feas = False
+                    break
+            if not feas:
+                continue
+            tol = 1e-9 * sc
+            if i < 0:
+                ok = abs(d0) <= tol and abs(d1) <= tol
+            elif j < 0:
+                g0, g1 = rows[Hs[i]][0], rows[Hs[i]][1]
+                mu = -(d0 * g0 + d1 * g1) / (g0 * g0 + g1 * g1)
+                ok = mu >= -tol and abs(d0 + mu * g0) <= tol and abs(d1 + mu * g1) <= tol
+            else:
+                g0, g1 = rows[Hs[i]][0], rows[Hs[i]][1]
+                f0, f1 = rows[Hs[j]][0], rows[Hs[j]][1]
+                dd = g0 * f1 - g1 * f0
+                mu0 = (-d0 * f1 + d1 * f0) / dd
+                mu1 = (-g0 * d1 + g1 * d0) / dd
+                ok = mu0 >= -tol and mu1 >= -tol
+            if ok:
+                return np.array([c0, c1])
+    return None
+
+
 # --------------------------------------------------------------------------------------
 # Backends
 # --------------------------------------------------------------------------------------
@@ -427,7 +546,7 @@ class SafetyProjector:
 
     def __init__(self, max_rows: int = 32, lambda_safe: float = 1.0,
                  lo: Sequence[float] = (-1.0, -1.0), hi: Sequence[float] = (1.0, 1.0),
-                 fallback: Sequence[float] = (0.0, 0.0), eps: float = 1e-5,
+                 fallback: Sequence[float] = (0.0, 0.0), eps: float = 1e-4,
                  max_iter: int = 4000, tol: float = 1e-9, active_tol: float = 1e-6,
                  backend: str = "auto", exact_hard: bool = False) -> None:
         if isinstance(max_rows, bool) or not isinstance(max_rows, (int, np.integer)) \
@@ -487,9 +606,12 @@ class SafetyProjector:
         self._solver = osqp.OSQP()
         self._solver.setup(P, self._q, Amat, self._l, self._u, verbose=False,
                            polishing=False, eps_abs=self.eps, eps_rel=self.eps,
-                           max_iter=self.max_iter, warm_starting=True)
+                           max_iter=self.max_iter, warm_starting=True, scaling=_OSQP_SCALING,
+                           rho=_OSQP_RHO, adaptive_rho=_OSQP_ADAPTIVE_RHO,
+                           check_termination=_OSQP_CHECK_TERMINATION)
         self._raw = getattr(self._solver, "_solver", None)
         self._push(Ax=self._Ax)
+        self._Px = np.r_[1.0, 1.0, np.full(M, self.lambda_safe)]
         self._box_key = (float(self.lo[0]), float(self.lo[1]), float(self.hi[0]),
                          float(self.hi[1]))
         self._need_reset = False
@@ -531,7 +653,8 @@ class SafetyProjector:
             if self._native is not None:
                 self._native.set_lambda_safe(lam)
             else:
-                self._push(Px=np.r_[1.0, 1.0, np.full(self.max_rows, lam)])
+                self._Px = np.r_[1.0, 1.0, np.full(self.max_rows, lam)]
+                self._push(Px=self._Px)
 
     def reset_counters(self) -> None:
         self.counters = {s: 0 for s in STATUSES}
@@ -539,11 +662,14 @@ class SafetyProjector:
     # -- core --------------------------------------------------------------------------
 
     def _solve(self, a_raw: np.ndarray, G: np.ndarray, h: np.ndarray, lo: np.ndarray,
-               hi: np.ndarray) -> tuple[np.ndarray, int, str, int]:
-        """Steps 2-4 on the used rows ``G a <= h`` (finite, ``a_raw`` infeasible).
+               hi: np.ndarray, w: np.ndarray | None = None) -> tuple[np.ndarray, int, str, int]:
+        """Steps 2-4 on the used rows ``G a <= h`` (finite, ``a_raw`` infeasible); ``w``
+        the rows' soft penalties (0: hard; ``None``: all hard).
         Returns ``(a, status code, reason, iterations)``."""
+        if w is not None and not (w > 0.0).any():
+            w = None
         if self._native is not None:
-            x, st, reason, it = self._native.solve(a_raw, G, h, lo, hi)
+            x, st, reason, it = self._native.solve(a_raw, G, h, lo, hi, w)
             return x, int(st), reason, int(it)
         M, k = self.max_rows, G.shape[0]
         key = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
@@ -562,13 +688,29 @@ class SafetyProjector:
         u[:k] = h
         u[k:M] = _INF
         u[M + 2:] = 0.0  # hard
+        Px = None
+        if w is not None:  # soft rows: slack free with its own penalty in P
+            u[M + 2:M + 2 + k][w > 0.0] = _INF
+        pv = np.full(M, self.lambda_safe)
+        if w is not None:
+            pv[:k] = np.where(w > 0.0, w, self.lambda_safe)
+        if not np.array_equal(pv, self._Px[2:]):
+            self._Px[2:] = pv
+            Px = self._Px
         q = self._q
         q[:2] = -a_raw
         iters = 0
+        Gb = np.concatenate((G, _BOX_G))
+        hb = np.concatenate((h, hi, -lo))
+        wb = None if w is None else np.r_[w, np.zeros(4)]
         try:
-            self._push(q=q, l=l_new, u=u, Ax=Ax)
+            self._push(q=q, l=l_new, u=u, Ax=Ax, Px=Px)
             status = "primal infeasible"
-            if self.exact_hard:
+            if self.exact_hard and wb is not None:
+                c = _polish_mixed(a_raw, Gb, hb, wb, None, 0.0)
+                if c is not None:
+                    return np.clip(c, lo, hi), PROJECTED, "", iters
+            elif self.exact_hard:
                 Gb = np.concatenate((G, _BOX_G))
                 hb = np.concatenate((h, hi, -lo))
                 c = _enumerate_nearest(a_raw, Gb, hb, Gb, hb)
@@ -582,24 +724,28 @@ class SafetyProjector:
                 iters += it
             if status in ("solved", "solved inaccurate"):
                 a = np.clip(x[:2], lo, hi)
-                Gb = np.concatenate((G, _BOX_G))
-                hb = np.concatenate((h, hi, -lo))
-                c = _polish(a_raw, Gb, hb, a, guard=100.0 * self.eps + 1e-9,
-                            delta=max(1e-3, 100.0 * self.eps))
+                if wb is not None:
+                    c = _polish_mixed(a_raw, Gb, hb, wb, a, max(1e-3, 100.0 * self.eps))
+                    if c is None:
+                        c = _polish_mixed(a_raw, Gb, hb, wb, None, 0.0)
+                else:
+                    c = _polish(a_raw, Gb, hb, a, guard=100.0 * self.eps + 1e-9,
+                                delta=max(1e-3, 100.0 * self.eps))
                 if c is not None:
                     return np.clip(c, lo, hi), PROJECTED, "", iters
-                viol = float((G @ a - h).max()) if k else 0.0
-                if status == "solved" or viol <= 10.0 * self.eps:
+                hard = np.ones(k, dtype=bool) if w is None else ~(w > 0.0)
+                viol = max(0.0, float((G[hard] @ a - h[hard]).max())) if hard.any() else 0.0
+                # no exact candidate: without soft rows the enumeration was exhaustive, the
+                # hard rows contradict each other (to 1e-9): relaxed (native: the same)
+                if wb is not None and (status == "solved" or viol <= 10.0 * self.eps):
                     return a, PROJECTED, "", iters
                 status = "primal infeasible"  # an inaccurate answer that violates: relax
             if status not in ("primal infeasible", "primal infeasible inaccurate"):
                 # OSQP stalled (typically a sliver-thin feasible set). Exhaustive
                 # enumeration decides exactly: a feasible candidate is the optimum.
                 self._need_reset = True
-                c = _enumerate_nearest(a_raw, np.concatenate((G, _BOX_G)),
-                                       np.concatenate((h, hi, -lo)),
-                                       np.concatenate((G, _BOX_G)),
-                                       np.concatenate((h, hi, -lo)))
+                c = _polish_mixed(a_raw, Gb, hb, wb, None, 0.0) if wb is not None \
+                    else _enumerate_nearest(a_raw, Gb, hb, Gb, hb)
                 if c is not None:
                     return np.clip(c, lo, hi), PROJECTED, f"enumerated after: {status}", iters
             # Soft QP: same problem, slack upper bounds +inf.
@@ -614,8 +760,15 @@ class SafetyProjector:
             iters += it
             if status in ("solved", "solved inaccurate") and np.isfinite(x[:2]).all():
                 a = np.clip(x[:2], lo, hi)
-                c = _polish_soft(a_raw, G, h, lo, hi, self.lambda_safe, a,
-                                 max(1e-3, 100.0 * self.eps))
+                if wb is not None:
+                    # every row penalised: soft rows by their own weight, the others by lambda_safe
+                    wb[:k] = np.where(w > 0.0, w, self.lambda_safe)
+                    c = _polish_mixed(a_raw, Gb, hb, wb, a, max(1e-3, 100.0 * self.eps))
+                    if c is not None:
+                        c = np.clip(c, lo, hi)
+                else:
+                    c = _polish_soft(a_raw, G, h, lo, hi, self.lambda_safe, a,
+                                     max(1e-3, 100.0 * self.eps))
                 return (a if c is None else c), RELAXED, "", iters
             self._need_reset = True
             return self._fallback(lo, hi), FALLBACK, f"solver: {status} (soft QP)", iters
@@ -658,17 +811,26 @@ class SafetyProjector:
 
     def project(self, a_raw: Any, A: Any, b: Any, kinds: Any = None, lo: Any = None,
                 hi: Any = None, *, count: int | None = None,
-                mask: Any = None) -> tuple[np.ndarray, ProjectionRecord]:
+                mask: Any = None, soft: Any = None) -> tuple[np.ndarray, ProjectionRecord]:
         """Safe action for ``a_raw`` under the rows ``A a <= b`` and the box.
 
         ``A`` is ``(m, 2)``, ``b`` ``(m,)`` with ``m <= max_rows``; ``count`` (the first
         rows are used) or ``mask`` (bool per row) marks padded rows as unused. ``kinds``
         are names or codes per row. ``lo``/``hi`` override the box for this call.
+        ``soft`` ``(m,)``: 0 for a hard row, else a soft row's penalty ``w``: the row adds
+        ``w max(0, A_i a - b_i)^2`` to the objective instead of constraining (it never
+        makes the QP infeasible; its violation is reported as slack, not in
+        ``max_violation``); a negative or non-finite ``w`` is an invalid row (fallback).
         Returns ``(a_safe, record)``; ``a_safe`` is a new float64 array of shape (2,).
         """
         a = _check_a_raw(a_raw)
         A_, b_, used = self._rows(A, b, count, mask)
         m = A_.shape[0]
+        w_ = None
+        if soft is not None:
+            w_ = np.asarray(soft, dtype=np.float64)
+            if w_.shape != (m,):
+                raise ValueError(f"soft: expected shape ({m},), got {w_.shape}")
         kc = None if kinds is None else kind_codes(kinds, m)
         if lo is None and hi is None:
             lo_v, hi_v = self.lo, self.hi
@@ -677,7 +839,7 @@ class SafetyProjector:
         if self._native is not None:
             # Checks, fast path, solve and the record's fields in one native call.
             out, st, iters, dt, reason, active, slack, maxv, box = self._native.project_record(
-                a, A_, b_, None if used is None else used.view(np.uint8), lo_v, hi_v)
+                a, A_, b_, None if used is None else used.view(np.uint8), lo_v, hi_v, w_)
             self.counters[STATUSES[st]] += 1
             if st == FEASIBLE:
                 return out, ProjectionRecord(
@@ -690,11 +852,13 @@ class SafetyProjector:
                 max_violation=maxv, box_active=box, solve_time_us=dt, iterations=iters,
                 reason=reason)
         G, h = (A_, b_) if used is None else (A_[used], b_[used])
+        w = None if w_ is None else (w_ if used is None else w_[used])
 
-        if not (np.isfinite(G).all() and np.isfinite(h).all()):
+        if not (np.isfinite(G).all() and np.isfinite(h).all()) or \
+                (w is not None and not (np.isfinite(w).all() and (w >= 0.0).all())):
             out = self._fallback(lo_v, hi_v)
             return out, self._record(FALLBACK, False, a, out, A_, b_, used, kc, lo_v, hi_v,
-                                     0.0, 0, "invalid_constraints")
+                                     0.0, 0, "invalid_constraints", w_)
         r = G @ a - h
         rmax = float(r.max()) if r.size else -math.inf
         if rmax <= self.tol and lo_v[0] <= a[0] <= hi_v[0] and lo_v[1] <= a[1] <= hi_v[1]:
@@ -706,20 +870,23 @@ class SafetyProjector:
                 max_violation=max(0.0, rmax), box_active=np.zeros(2, dtype=bool),
                 solve_time_us=0.0, iterations=0)
         t0 = time.perf_counter()
-        out, st, reason, iters = self._solve(a, G, h, lo_v, hi_v)
+        out, st, reason, iters = self._solve(a, G, h, lo_v, hi_v, w)
         dt = (time.perf_counter() - t0) * 1e6
         return out, self._record(st, False, a, out, A_, b_, used, kc, lo_v, hi_v, dt, iters,
-                                 reason)
+                                 reason, w_)
 
     def _record(self, st: int, was_safe: bool, a: np.ndarray, out: np.ndarray, A: np.ndarray,
                 b: np.ndarray, used: np.ndarray | None, kc: np.ndarray | None, lo: np.ndarray,
-                hi: np.ndarray, dt: float, iters: int, reason: str) -> ProjectionRecord:
+                hi: np.ndarray, dt: float, iters: int, reason: str,
+                soft: np.ndarray | None = None) -> ProjectionRecord:
         self.counters[STATUSES[st]] += 1
-        return self._make_record(st, was_safe, a, out, A, b, used, kc, lo, hi, dt, iters, reason)
+        return self._make_record(st, was_safe, a, out, A, b, used, kc, lo, hi, dt, iters, reason,
+                                 soft)
 
     def _make_record(self, st: int, was_safe: bool, a: np.ndarray, out: np.ndarray, A: np.ndarray,
                      b: np.ndarray, used: np.ndarray | None, kc: np.ndarray | None, lo: np.ndarray,
-                     hi: np.ndarray, dt: float, iters: int, reason: str) -> ProjectionRecord:
+                     hi: np.ndarray, dt: float, iters: int, reason: str,
+                     soft: np.ndarray | None = None) -> ProjectionRecord:
         m = A.shape[0]
         with np.errstate(invalid="ignore"):
             r = A @ out - b if m else np.zeros(0)
@@ -727,14 +894,17 @@ class SafetyProjector:
         if used is not None:
             ok &= used
         rv = np.where(ok, r, -np.inf)
-        max_violation = max(0.0, float(rv.max())) if m else 0.0
+        sft = np.zeros(m, dtype=bool) if soft is None else np.asarray(soft) > 0.0
+        rh = np.where(sft, -np.inf, rv)  # a soft row's violation is slack, not a violation
+        max_violation = max(0.0, float(rh.max())) if m else 0.0
         if st in (PROJECTED, RELAXED):
             active = rv >= -self.active_tol
             box_active = (out <= lo + self.active_tol) | (out >= hi - self.active_tol)
         else:
             active = np.zeros(m, dtype=bool)
             box_active = np.zeros(2, dtype=bool)
-        slack = np.maximum(rv, 0.0) if st == RELAXED else np.zeros(m)
+        slack = np.maximum(rv, 0.0) if st == RELAXED else \
+            (np.where(sft, np.maximum(rv, 0.0), 0.0) if st == PROJECTED else np.zeros(m))
         return ProjectionRecord(
             status=STATUSES[st], was_safe=was_safe, a_raw=a, a_safe=out.copy(), active=active,
             active_kinds=_active_kinds(active, kc, bool(box_active.any())), slack=slack,
@@ -802,14 +972,15 @@ class BatchProjector:
 
     def project(self, a_raw: Any, A: Any, b: Any, counts: Any = None, mask: Any = None,
                 kinds: Any = None, lo: Any = None, hi: Any = None,
-                records: str = "list") -> tuple[np.ndarray, Any]:
+                records: str = "list", soft: Any = None) -> tuple[np.ndarray, Any]:
         """Project ``a_raw`` ``(n, 2)`` under ``A`` ``(n, M, 2)``, ``b`` ``(n, M)``.
 
         ``counts`` ``(n,)`` (first rows used) or ``mask`` ``(n, M)`` bool marks the used
         rows (default: all); ``kinds`` ``(n, M)`` codes. ``lo``/``hi``: ``(2,)`` for the
         whole batch. ``records="list"`` gives a list of :class:`ProjectionRecord`,
-        ``"arrays"`` one :class:`BatchRecord` (cheaper). Feasible members get their raw
-        action back bitwise and ``solve_time_us = 0``.
+        ``"arrays"`` one :class:`BatchRecord` (cheaper). ``soft`` ``(n, M)``: the rows'
+        soft penalties (0: hard; see :meth:`SafetyProjector.project`). Feasible members
+        get their raw action back bitwise and ``solve_time_us = 0``.
         """
         n = self.n
         a = np.asarray(a_raw, dtype=np.float64)
@@ -853,9 +1024,16 @@ class BatchProjector:
             lo_v, hi_v = self.lo, self.hi
         else:
             lo_v, hi_v = _check_box(self.lo if lo is None else lo, self.hi if hi is None else hi)
+        w_ = None
+        if soft is not None:
+            w_ = np.ascontiguousarray(soft, dtype=np.float64)
+            if w_.shape != (n, M):
+                raise ValueError(f"soft: expected shape ({n}, {M}), got {w_.shape}")
 
         # Vectorised step 1 (and the invalid-row check).
         finite = np.isfinite(A_).all(axis=2) & np.isfinite(b_)
+        if w_ is not None:
+            finite &= np.isfinite(w_) & (w_ >= 0.0)
         invalid = (used & ~finite).any(axis=1)
         with np.errstate(invalid="ignore", over="ignore"):
             r = np.einsum("nmk,nk->nm", A_, a) - b_
@@ -867,14 +1045,14 @@ class BatchProjector:
         if self._native is not None:
             out, status, iters, times, reason = self._native.project(
                 a, A_, b_, used.view(np.uint8) if used.flags.c_contiguous else used.astype(np.uint8),
-                lo_v, hi_v)
+                lo_v, hi_v, w_)
             safe = status == FEASIBLE
             for st in range(4):
                 cnt = int((status == st).sum())
                 if cnt:
                     self.counters[STATUSES[st]] += cnt
             return self._records(a, A_, b_, used, finite, kc, lo_v, hi_v, out, status, safe, iters,
-                                 times, reason, records)
+                                 times, reason, records, w_)
 
         out = a.copy()
         status = np.zeros(n, dtype=np.uint8)
@@ -890,7 +1068,8 @@ class BatchProjector:
             u = used[i]
             G, h = A_[i][u], b_[i][u]
             t0 = time.perf_counter()
-            x, st, why, it = self.projectors[i]._solve(a[i], G, h, lo_v, hi_v)
+            x, st, why, it = self.projectors[i]._solve(a[i], G, h, lo_v, hi_v,
+                                                        None if w_ is None else w_[i][u])
             times[i] = (time.perf_counter() - t0) * 1e6
             out[i], status[i], reason[i], iters[i] = x, st, why, it
         for st in range(4):
@@ -901,23 +1080,26 @@ class BatchProjector:
         for i in range(n):
             self.projectors[i].counters[STATUSES[status[i]]] += 1
         return self._records(a, A_, b_, used, finite, kc, lo_v, hi_v, out, status, safe, iters,
-                             times, reason, records)
+                             times, reason, records, w_)
 
     def _records(self, a: np.ndarray, A_: np.ndarray, b_: np.ndarray, used: np.ndarray,
                  finite: np.ndarray, kc: np.ndarray | None, lo_v: np.ndarray, hi_v: np.ndarray,
                  out: np.ndarray, status: np.ndarray, safe: np.ndarray, iters: np.ndarray,
-                 times: np.ndarray, reason: list[str], records: str) -> tuple[np.ndarray, Any]:
+                 times: np.ndarray, reason: list[str], records: str,
+                 soft: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
         n, M = a.shape[0], A_.shape[1]
         # Records (vectorised).
         solved = (status == PROJECTED) | (status == RELAXED)
         with np.errstate(invalid="ignore", over="ignore"):
             ro = np.einsum("nmk,nk->nm", A_, out) - b_
         rvo = np.where(used & finite, ro, -np.inf)
-        maxv = np.maximum(rvo.max(axis=1), 0.0) if M else np.zeros(n)
+        sft = np.zeros((n, M), dtype=bool) if soft is None else soft > 0.0
+        maxv = np.maximum(np.where(sft, -np.inf, rvo).max(axis=1), 0.0) if M else np.zeros(n)
         active = (rvo >= -self.active_tol) & solved[:, None]
         box_active = ((out <= lo_v + self.active_tol) | (out >= hi_v - self.active_tol)) \
             & solved[:, None]
-        slack = np.where((status == RELAXED)[:, None], np.maximum(rvo, 0.0), 0.0)
+        slack = np.where((status == RELAXED)[:, None] | (sft & (status == PROJECTED)[:, None]),
+                         np.maximum(rvo, 0.0), 0.0)
         rec = BatchRecord(status=status, was_safe=safe, a_raw=a, a_safe=out.copy(),
                           active=active, slack=slack, max_violation=maxv,
                           box_active=box_active, solve_time_us=times, iterations=iters,

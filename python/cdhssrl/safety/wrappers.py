@@ -123,7 +123,8 @@ class SafetyProjection(gym.Wrapper):
             if a.shape != (2,) or not np.isfinite(a).all():
                 raise ValueError(f"a_raw: expected a finite (2,) command, got {command!r}") from None
             return self._invalid_state(a)
-        a_safe, rec = self.projector.project(command, self._A[:m], self._b[:m], kinds=self._kind[:m])
+        a_safe, rec = self.projector.project(command, self._A[:m], self._b[:m], kinds=self._kind[:m],
+                                             soft=self.builder.soft_weights(self._kind[:m]))
         return a_safe, rec
 
     def _invalid_state(self, a: np.ndarray) -> tuple[np.ndarray, ProjectionRecord]:
@@ -179,16 +180,16 @@ class _NativeStep:
 
     def record(self, projector: SafetyProjector) -> ProjectionRecord:
         ep = self.ep
-        A, b, kind = ep.A, ep.b, ep.kind
+        A, b, kind, soft = ep.A, ep.b, ep.kind, ep.soft
         a, out, st = ep.a_raw, ep.a_safe, int(ep.status)
         if st == 0:
-            r = A @ a - b if len(b) else np.zeros(0)
+            r = np.where(soft > 0.0, -np.inf, A @ a - b) if len(b) else np.zeros(0)
             return ProjectionRecord(
                 status="feasible", was_safe=True, a_raw=a, a_safe=out, active=np.zeros(len(b), dtype=bool),
                 active_kinds=(), slack=np.zeros(len(b)), max_violation=max(0.0, float(r.max())) if len(b) else 0.0,
                 box_active=np.zeros(2, dtype=bool), solve_time_us=0.0, iterations=0)
         return projector._make_record(st, False, a, out, A, b, None, kind, projector.lo, projector.hi,
-                                      float(ep.solve_time_us), int(ep.iterations), ep.reason)
+                                      float(ep.solve_time_us), int(ep.iterations), ep.reason, soft)
 
 
 class RiskShaping(gym.Wrapper):
@@ -272,6 +273,7 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
         self._b = np.zeros((n, m))
         self._kind = np.zeros((n, m), dtype=np.uint8)
         self._count = np.zeros(n, dtype=np.int32)
+        self._soft = np.zeros((n, m))
         self._builders = [ConstraintBuilder(self.builder.params) for _ in range(n)]
         if isinstance(rows_kept, bool) or not isinstance(rows_kept, int) or not 0 <= rows_kept <= m:
             raise ValueError(f"rows_kept: expected an integer in [0, {m}], got {rows_kept!r}")
@@ -297,7 +299,7 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
             raise ValueError(f"a_raw: expected shape ({n}, 2), got {a.shape}")
         cores, natives = self._members()
         out, status, iters, times, reasons = self.projector._native.build_and_project(
-            natives, cores, a, self._A, self._b, self._kind, self._count)
+            natives, cores, a, self._A, self._b, self._kind, self._count, self._soft)
         cnt = np.bincount(status, minlength=4)
         for st in range(4):
             if cnt[st]:
@@ -316,12 +318,15 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
             used = np.arange(self._A.shape[1])[None, :] < self._count[:, None]
             finite = np.isfinite(self._A).all(axis=2) & np.isfinite(self._b)
             lo, hi = self.projector.lo, self.projector.hi
+            soft = np.where(used, self._soft, 0.0)
             return self.projector._records(a, self._A, self._b, used, finite, self._kind, lo, hi, out, status,
-                                           status == 0, iters, times, reasons, "arrays")
+                                           status == 0, iters, times, reasons, "arrays", soft)
         cores, natives = self._members()
         _core.safety.build_many(natives, cores, self._A, self._b, self._kind, self._count)
+        used = np.arange(self._A.shape[1])[None, :] < self._count[:, None]
+        soft = np.where(used, self.builder.soft_weights(self._kind), 0.0)
         return self.projector.project(actions, self._A, self._b, counts=self._count, kinds=self._kind,
-                                      records="arrays")
+                                      records="arrays", soft=soft)
 
     def kept_rows(self) -> np.ndarray:
         """The ``rows_kept`` rows nearest to binding of the last :meth:`project` call,
