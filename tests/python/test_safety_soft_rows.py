@@ -239,3 +239,38 @@ def test_wrapper_uses_soft_give_way_rows_and_matches_the_reference():
     assert hard.soft_weights(np.array([GIVE_WAY, 0])).tolist() == [0.0, 0.0]
     with pytest.raises(ValueError, match="give_way_penalty"):
         ConstraintBuilder(give_way_penalty=0.0)
+
+
+@pytest.mark.parametrize("backend", ["native", "python"])
+def test_vector_wrapper_soft_rows_match_the_reference_and_stay_out_of_kept_rows(backend):
+    from cdhssrl.envs import make_vec
+    from cdhssrl.safety import SafetyProjectionVec
+
+    ids = episode_ids("dynamic_water", "train")[:4]
+    vec = SafetyProjectionVec(make_vec("dynamic_water", 4, dynamics="planar", episodes=ids, max_steps=300),
+                              rows_kept=8, backend=backend)
+    refs = [SafetyProjector(max_rows=vec.builder.max_rows, backend="python") for _ in range(4)]
+    vec.reset(seed=0)
+    rng = np.random.default_rng(3)
+    n_gw = 0
+    for _ in range(250):
+        a = np.c_[np.ones(4), rng.uniform(-1.0, 1.0, 4)]  # full ahead, turning: meets the vessels
+        a_vec, rec = vec.project(a)
+        kept = vec.kept_rows()
+        for i in range(4):
+            m = int(vec._count[i])
+            A, b, kind = vec._A[i, :m], vec._b[i, :m], vec._kind[i, :m]
+            soft = vec.builder.soft_weights(kind)
+            y, ry = refs[i].project(a[i], A, b, kinds=kind, soft=soft)
+            np.testing.assert_allclose(a_vec[i], y, atol=TOL)
+            assert rec.status_names()[i] == ry.status
+            assert np.abs(rec.slack[i, :m] - ry.slack).max(initial=0.0) <= TOL
+            gw = kind == GIVE_WAY
+            if gw.any():
+                n_gw += 1
+                # the give-way row (0, 1, 0) is soft: never among the kept (hard) rows
+                is_gw = (np.abs(kept[i, :, 0]) < 1e-6) & (np.abs(kept[i, :, 1] - 1.0) < 1e-6) \
+                    & (np.abs(kept[i, :, 2]) < 1e-6)
+                assert not is_gw.any()
+        vec.step(a)
+    assert n_gw >= 1

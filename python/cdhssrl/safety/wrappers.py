@@ -244,7 +244,7 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
     ``infos["safety_a_safe"]`` the executed commands ``(N, 2)``.
 
     Args:
-        rows_kept: also report the ``rows_kept`` rows nearest to binding (smallest
+        rows_kept: also report the ``rows_kept`` hard rows nearest to binding (smallest
             ``b_i / |A_i|``) of each member's pre-step state as ``infos["safety_rows"]``
             ``(N, rows_kept, 3)`` float32 ``(A_i0, A_i1, b_i)``, unused rows ``(0, 0, 1)``
             (always satisfied): what an agent needs to differentiate through the
@@ -329,7 +329,7 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
                                       records="arrays", soft=soft)
 
     def kept_rows(self) -> np.ndarray:
-        """The ``rows_kept`` rows nearest to binding of the last :meth:`project` call,
+        """The ``rows_kept`` hard rows nearest to binding of the last :meth:`project` call,
         ``(N, rows_kept, 3)`` float32 (see the class docstring)."""
         n, k = self.num_envs, self.rows_kept
         out = np.zeros((n, k, 3), dtype=np.float32)
@@ -337,7 +337,9 @@ class SafetyProjectionVec(gym.vector.VectorWrapper):
         if k == 0:
             return out
         m = self._A.shape[1]
-        used = np.arange(m)[None, :] < self._count[:, None]
+        # hard rows only: a soft row (the give-way rule) constrains nothing, and the
+        # differentiable projection the rows feed (project_torch) takes rows as hard
+        used = (np.arange(m)[None, :] < self._count[:, None]) & ~(self.builder.soft_weights(self._kind) > 0.0)
         norm = np.maximum(np.linalg.norm(self._A, axis=2), 1e-12)
         margin = np.where(used, self._b / norm, np.inf)
         order = np.argsort(margin, axis=1, kind="stable")[:, :k]
