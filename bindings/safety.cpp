@@ -156,6 +156,7 @@ void register_safety(py::module_& m) {
   CDHSSRL_FIELD(slope_turn_min, "|a_w| limit at slope_full");
   CDHSSRL_FIELD(transition_speed, "|a_v| limit in the transition zone");
   CDHSSRL_FIELD(transition_turn, "|a_w| limit in the transition zone");
+  CDHSSRL_FIELD(turn_grip, "on the ground |a_w| <= 0 where the grip left after holding the slope cannot beat the yaw resistance");
   CDHSSRL_FIELD(give_way, "apply the give-way rule in water");
   CDHSSRL_FIELD(give_way_range, "vessels within this distance are considered (m)");
   CDHSSRL_FIELD(give_way_tcpa, "closest approach within this time (s)");

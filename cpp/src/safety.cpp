@@ -615,6 +615,27 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       vlim = std::min(vlim, P.transition_speed);
       wlim = std::min(wlim, P.transition_turn);
     }
+    // Turn authority on the ground (P.turn_grip): a skid turn needs the belts' force
+    // difference to beat the yaw resistance M_r = mu N L / 4 while their sum holds the
+    // hull against gravity along the body, G = W sin(pitch). With each track's grip
+    // f = min(mu eta N / 2, track_force_max force_gain) (the mode's traction on the cell,
+    // wet soil as the dynamics apply it), the largest moment left is (2 f - |G|) B / 2;
+    // where it does not beat M_r the hull cannot turn, and a turn command only
+    // unbalances the belts: the gripping one carries the hull at its own speed whatever
+    // the surge command (crossdomain adversarial episode 25, planar: 23 deg down a slope,
+    // (-0.05, -0.26) projected, the hull creeping forward into an obstacle). There the
+    // rows forbid turning (|a_w| <= 0), so the surge rows act on a hull that follows them.
+    if (!afloat && P.turn_grip) {
+      const std::uint8_t mat = model_->material(b.x, b.y);
+      const double fg = model_->fin_gain(mat);
+      const bool wet = wet_soil(fg, model_->saturated(mat), model_->depth(b.x, b.y));
+      const ModeConfig& mc = robot_.modes[static_cast<size_t>(st.mode.mode)];
+      const double mu = model_->friction(mat), mu_t = mu * mc.traction(fg, wet);
+      const double N = robot_.weight() * std::cos(b.pitch) * std::cos(b.roll);
+      const double grip = std::min(0.5 * mu_t * N, robot_.track_force_max * mc.force_gain);
+      const double G = robot_.weight() * std::sin(b.pitch);
+      if ((2.0 * grip - std::fabs(G)) * 0.5 * robot_.track_gauge <= robot_.yaw_resistance(mu, N)) wlim = 0.0;
+    }
     const double nan = std::numeric_limits<double>::quiet_NaN();
     if (vlim < 1.0) {
       out.add(1.0, 0.0, vlim, ConstraintKind::Stability, nan);

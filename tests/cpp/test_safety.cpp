@@ -565,3 +565,38 @@ TEST(SafetyConstraints, RejectsAnEnvOnAnotherTerrain) {
   ConstraintSet cs;
   EXPECT_THROW(sc.build(env, cs), std::invalid_argument);
 }
+
+TEST(SafetyConstraints, NoTurnWhereTheGripCannotBeatTheYawResistance) {
+  const double kPi = 3.14159265358979323846;
+  // A skid turn needs (2 f - |W sin(pitch)|) B / 2 > mu N L / 4 (f = mu eta N / 2 per
+  // track): with eta = 1 that is tan(pitch) < mu (1 - L / (2 B)) = 0.41 mu. Asphalt ramps
+  // rising along +x, the robot heading down them (yaw pi: nose down).
+  SafetyParams off;
+  off.turn_grip = false;
+  auto rows = [&](double deg, const SafetyParams& p) {
+    GridD z(kN, kN);
+    for (int ix = 0; ix < kN; ++ix) z.col(ix).setConstant(0.5 + std::tan(deg * kPi / 180.0) * ix * kRes);
+    auto t = terrain(z, MaterialId::Asphalt);
+    EnvCore env = make_env(t);
+    auto obs = obs_buf();
+    env.reset(10.0, 10.0, kPi, 2, 2.0, 10.0, 1, obs.data());
+    SafetyConstraints sc(env.sim().terrain_model(), RobotParams(), p);
+    ConstraintSet cs;
+    sc.build(env, cs);
+    return cs;
+  };
+  double mu = 0.0;
+  {
+    auto t = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt);
+    mu = TerrainModel(t).friction(static_cast<std::uint8_t>(MaterialId::Asphalt));
+  }
+  const double steep = std::atan(0.41 * mu) * 180.0 / kPi + 4.0, gentle = std::atan(0.41 * mu) * 180.0 / kPi - 4.0;
+  // Steep: the turn rows close (|a_w| <= 0); without turn_grip only the slope limit.
+  const ConstraintSet s_on = rows(steep, SafetyParams()), s_off = rows(steep, off);
+  EXPECT_TRUE(satisfies(s_on, 0.0, 0.0));
+  EXPECT_FALSE(satisfies(s_on, 0.0, 0.05));
+  EXPECT_FALSE(satisfies(s_on, 0.0, -0.05));
+  EXPECT_TRUE(satisfies(s_off, 0.0, 0.05));
+  // Gentle: the tracks can turn the hull.
+  EXPECT_TRUE(satisfies(rows(gentle, SafetyParams()), 0.0, 0.05));
+}

@@ -38,7 +38,9 @@
 ///    the rows referenced to a_b instead, k A (a - a_b) <= gamma (d - margin)).
 ///  - vessel: the same against a vessel's disc, with the vessel's velocity (swept_vessels:
 ///    the backup poses against the vessel's constant-velocity track, over >= horizon).
-///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone.
+///  - stability: |a_v| and |a_w| limits on slopes and in the transition zone; |a_w| <= 0
+///    on the ground where the grip left after holding the hull against gravity cannot
+///    beat the yaw resistance (turn_grip).
 ///  - give_way: in water, a vessel on a collision course head-on or crossing from
 ///    starboard, with the closest approach within give_way_tcpa, forbids turning to port:
 ///    a_w <= 0 (COLREGs rules 14 and 15). With give_way_soft (the default) the row is
@@ -113,6 +115,10 @@ struct SafetyParams {
   double slope_turn_min = 0.4;   ///< |a_w| limit at slope_full and beyond
   double transition_speed = 0.7; ///< |a_v| limit in the transition zone
   double transition_turn = 0.7;  ///< |a_w| limit in the transition zone
+  /// On the ground, |a_w| <= 0 where the tracks' grip left after holding the hull
+  /// against gravity along the body cannot beat the yaw resistance (no skid turn is
+  /// possible: a turn command only unbalances the belts; safety.cpp, "turn authority").
+  bool turn_grip = true;
   // Give-way rules (water only).
   bool give_way = true;          ///< apply the give-way rule
   double give_way_range = 15.0;  ///< vessels within this centre distance are considered (m)
