@@ -112,6 +112,7 @@ void SafetyParams::validate() const {
   require(nonneg(give_way_range), "give_way_range", "must be finite and >= 0");
   require(pos(give_way_tcpa), "give_way_tcpa", "must be finite and > 0");
   require(nonneg(give_way_cpa), "give_way_cpa", "must be finite and >= 0");
+  require(pos(give_way_penalty), "give_way_penalty", "must be finite and > 0");
   require(std::isfinite(head_on_angle) && head_on_angle > 0.0 && head_on_angle < kPi / 2, "head_on_angle",
           "must be in (0, pi/2)");
   for (int i = 0; i < 2; ++i) {
@@ -614,6 +615,27 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
       vlim = std::min(vlim, P.transition_speed);
       wlim = std::min(wlim, P.transition_turn);
     }
+    // Turn authority on the ground (P.turn_grip): a skid turn needs the belts' force
+    // difference to beat the yaw resistance M_r = mu N L / 4 while their sum holds the
+    // hull against gravity along the body, G = W sin(pitch). With each track's grip
+    // f = min(mu eta N / 2, track_force_max force_gain) (the mode's traction on the cell,
+    // wet soil as the dynamics apply it), the largest moment left is (2 f - |G|) B / 2;
+    // where it does not beat M_r the hull cannot turn, and a turn command only
+    // unbalances the belts: the gripping one carries the hull at its own speed whatever
+    // the surge command (crossdomain adversarial episode 25, planar: 23 deg down a slope,
+    // (-0.05, -0.26) projected, the hull creeping forward into an obstacle). There the
+    // rows forbid turning (|a_w| <= 0), so the surge rows act on a hull that follows them.
+    if (!afloat && P.turn_grip) {
+      const std::uint8_t mat = model_->material(b.x, b.y);
+      const double fg = model_->fin_gain(mat);
+      const bool wet = wet_soil(fg, model_->saturated(mat), model_->depth(b.x, b.y));
+      const ModeConfig& mc = robot_.modes[static_cast<size_t>(st.mode.mode)];
+      const double mu = model_->friction(mat), mu_t = mu * mc.traction(fg, wet);
+      const double N = robot_.weight() * std::cos(b.pitch) * std::cos(b.roll);
+      const double grip = std::min(0.5 * mu_t * N, robot_.track_force_max * mc.force_gain);
+      const double G = robot_.weight() * std::sin(b.pitch);
+      if ((2.0 * grip - std::fabs(G)) * 0.5 * robot_.track_gauge <= robot_.yaw_resistance(mu, N)) wlim = 0.0;
+    }
     const double nan = std::numeric_limits<double>::quiet_NaN();
     if (vlim < 1.0) {
       out.add(1.0, 0.0, vlim, ConstraintKind::Stability, nan);
@@ -648,10 +670,12 @@ void SafetyConstraints::build(const SimState& st, const VesselState* vessels, in
     }
     // The rule yields where it would forbid the only escape: it is kept only if the
     // other rows (and the box) leave a command with a_w <= 0 (P.give_way_yields).
-    if (give && P.give_way_yields &&
+    if (give && P.give_way_yields && !P.give_way_soft &&
         !feasible_2d(out, P.backup_credit ? a_b0 : 0.0, P.backup_credit ? a_b1 : 0.0, true))
       give = false;
-    if (give) out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN());
+    if (give)
+      out.add(0.0, 1.0, 0.0, ConstraintKind::GiveWay, std::numeric_limits<double>::quiet_NaN(), 1.0,
+              P.give_way_soft ? P.give_way_penalty : 0.0);
   }
 }
 

@@ -433,10 +433,12 @@ TEST(SafetyConstraints, GiveWayYieldsWhereItWouldForbidTheOnlyEscape) {
   o(18, 10) = 1;  // x in [5, 5.5), y in [9, 9.5)
   auto t = terrain(GridD::Constant(kN, kN, -2.0), MaterialId::Sand, o);
   auto obs = obs_buf();
-  SafetyParams strict;
+  SafetyParams hard, strict;
+  hard.give_way_soft = false;  // the yielding applies to the hard row
+  strict.give_way_soft = false;
   strict.give_way_yields = false;
   auto tmod = std::make_shared<const TerrainModel>(t);
-  SafetyConstraints sc(tmod, RobotParams()), sc_strict(tmod, RobotParams(), strict);
+  SafetyConstraints sc(tmod, RobotParams(), hard), sc_strict(tmod, RobotParams(), strict), sc_soft(tmod, RobotParams());
   auto rows = [&](const SafetyConstraints& b, double y) {
     EnvCore env = make_env(t);
     env.set_vessels({VesselSpec::line(10.0, y, 3.14159265358979, 1.0, 1.0)});
@@ -460,6 +462,25 @@ TEST(SafetyConstraints, GiveWayYieldsWhereItWouldForbidTheOnlyEscape) {
   EXPECT_FALSE(strict_ok);
   // Clear of the obstacle (1 m farther to port) the rule stays.
   EXPECT_EQ(count_kind(rows(sc, 10.79), ConstraintKind::GiveWay), 1);
+  // The soft row (the default): kept, with the penalty and no yielding; it forbids
+  // nothing, so the hard rows alone leave the port turn.
+  const ConstraintSet soft_rows = rows(sc_soft, 9.79);
+  ASSERT_EQ(count_kind(soft_rows, ConstraintKind::GiveWay), 1);
+  ASSERT_EQ(soft_rows.soft.size(), static_cast<size_t>(soft_rows.size()));
+  bool soft_port_ok = false;
+  for (int r = 0; r < soft_rows.size(); ++r)
+    EXPECT_EQ(soft_rows.soft[r], soft_rows.kind[r] == static_cast<std::uint8_t>(ConstraintKind::GiveWay)
+                                     ? SafetyParams().give_way_penalty : 0.0);
+  for (int i = 0; i <= 40; ++i)
+    for (int j = 0; j <= 40; ++j) {
+      const double av = -1.0 + 0.05 * i, aw = -1.0 + 0.05 * j;
+      bool ok = true;
+      for (int r = 0; r < soft_rows.size(); ++r)
+        if (soft_rows.soft[r] == 0.0 && soft_rows.A[2 * r] * av + soft_rows.A[2 * r + 1] * aw > soft_rows.b[r] + 1e-9)
+          ok = false;
+      soft_port_ok |= ok && aw > 0.0;
+    }
+  EXPECT_TRUE(soft_port_ok);
 }
 
 TEST(SafetyConstraints, VesselRowCarriesTheVesselVelocity) {
@@ -543,4 +564,39 @@ TEST(SafetyConstraints, RejectsAnEnvOnAnotherTerrain) {
   SafetyConstraints sc(std::make_shared<const TerrainModel>(t1), RobotParams());
   ConstraintSet cs;
   EXPECT_THROW(sc.build(env, cs), std::invalid_argument);
+}
+
+TEST(SafetyConstraints, NoTurnWhereTheGripCannotBeatTheYawResistance) {
+  const double kPi = 3.14159265358979323846;
+  // A skid turn needs (2 f - |W sin(pitch)|) B / 2 > mu N L / 4 (f = mu eta N / 2 per
+  // track): with eta = 1 that is tan(pitch) < mu (1 - L / (2 B)) = 0.41 mu. Asphalt ramps
+  // rising along +x, the robot heading down them (yaw pi: nose down).
+  SafetyParams off;
+  off.turn_grip = false;
+  auto rows = [&](double deg, const SafetyParams& p) {
+    GridD z(kN, kN);
+    for (int ix = 0; ix < kN; ++ix) z.col(ix).setConstant(0.5 + std::tan(deg * kPi / 180.0) * ix * kRes);
+    auto t = terrain(z, MaterialId::Asphalt);
+    EnvCore env = make_env(t);
+    auto obs = obs_buf();
+    env.reset(10.0, 10.0, kPi, 2, 2.0, 10.0, 1, obs.data());
+    SafetyConstraints sc(env.sim().terrain_model(), RobotParams(), p);
+    ConstraintSet cs;
+    sc.build(env, cs);
+    return cs;
+  };
+  double mu = 0.0;
+  {
+    auto t = terrain(GridD::Constant(kN, kN, 0.5), MaterialId::Asphalt);
+    mu = TerrainModel(t).friction(static_cast<std::uint8_t>(MaterialId::Asphalt));
+  }
+  const double steep = std::atan(0.41 * mu) * 180.0 / kPi + 4.0, gentle = std::atan(0.41 * mu) * 180.0 / kPi - 4.0;
+  // Steep: the turn rows close (|a_w| <= 0); without turn_grip only the slope limit.
+  const ConstraintSet s_on = rows(steep, SafetyParams()), s_off = rows(steep, off);
+  EXPECT_TRUE(satisfies(s_on, 0.0, 0.0));
+  EXPECT_FALSE(satisfies(s_on, 0.0, 0.05));
+  EXPECT_FALSE(satisfies(s_on, 0.0, -0.05));
+  EXPECT_TRUE(satisfies(s_off, 0.0, 0.05));
+  // Gentle: the tracks can turn the hull.
+  EXPECT_TRUE(satisfies(rows(gentle, SafetyParams()), 0.0, 0.05));
 }
