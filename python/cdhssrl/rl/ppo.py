@@ -35,7 +35,7 @@ from .networks import (CategoricalActor, GaussianActor, ValueCritic, make_genera
                        resolve_device)
 from .rollout import RolloutBatch, RolloutBuffer
 
-__all__ = ["ppo_update", "PPO", "make_vector_env"]
+__all__ = ["ppo_loss", "ppo_update", "PPO", "make_vector_env"]
 
 Schedule = float | Callable[[float], float]
 
@@ -69,6 +69,56 @@ def _evaluate(policy: Any, value: Any, mb: RolloutBatch
     else:
         v = v_owner(mb.obs)
     return logp, ent, v
+
+
+def ppo_loss(logp: torch.Tensor, entropy: torch.Tensor, values: torch.Tensor,
+             old_log_probs: torch.Tensor, old_values: torch.Tensor, advantages: torch.Tensor,
+             returns: torch.Tensor, *, clip: float, vf_coef: float = 0.5, ent_coef: float = 0.0,
+             normalize_advantages: bool = True, clip_value: float | None = None,
+             weights: torch.Tensor | None = None
+             ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """The clipped PPO loss of one minibatch (shared by ``ppo_update`` and the recurrent
+    update). All inputs are ``(B,)`` tensors (the recurrent update flattens its ``(L, B)``
+    chunks); ``weights (B,)``: optional 0/1 (or fractional) row weights, e.g. padding masks
+    of sequence chunks (``None``: all rows count equally).
+
+    ``L = -mean(min(r A, clip(r, 1-eps, 1+eps) A)) + vf_coef mean((R - V)^2) - ent_coef mean(H)``
+    with ``r = exp(logp - old_logp)``, ``A`` normalised over the (weighted) rows when asked.
+    Returns ``(loss, stats)`` with 0-dim detached ``policy_loss``, ``value_loss``,
+    ``entropy``, ``approx_kl`` (``mean((r - 1) - log r)``) and ``clip_fraction``.
+    """
+    if weights is None:
+        def mean(x: torch.Tensor) -> torch.Tensor:
+            return x.mean()
+        n_rows = advantages.numel()
+    else:
+        w_sum = weights.sum().clamp_min(1e-8)
+
+        def mean(x: torch.Tensor) -> torch.Tensor:
+            return (x * weights).sum() / w_sum
+        n_rows = int((weights > 0).sum())
+    adv = advantages
+    if normalize_advantages and n_rows > 1:
+        if weights is None:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        else:
+            mu = mean(adv)
+            std = mean((adv - mu).pow(2)).mul(n_rows / (n_rows - 1)).sqrt()  # unbiased
+            adv = (adv - mu) / (std + 1e-8)
+    log_ratio = logp - old_log_probs
+    ratio = log_ratio.exp()
+    pg = -mean(torch.min(adv * ratio, adv * ratio.clamp(1 - clip, 1 + clip)))
+    v = values
+    if clip_value is not None:
+        v = old_values + (v - old_values).clamp(-clip_value, clip_value)
+    vl = mean((returns - v).pow(2))
+    el = mean(entropy)
+    loss = pg + vf_coef * vl - ent_coef * el
+    with torch.no_grad():
+        stats = {"policy_loss": pg.detach(), "value_loss": vl.detach(), "entropy": el.detach(),
+                 "approx_kl": mean((ratio - 1) - log_ratio),
+                 "clip_fraction": mean(((ratio - 1).abs() > clip).to(ratio.dtype))}
+    return loss, stats
 
 
 def ppo_update(policy: Any, value: Any, optimizer: torch.optim.Optimizer,
@@ -110,17 +160,10 @@ def ppo_update(policy: Any, value: Any, optimizer: torch.optim.Optimizer,
     for _ in range(epochs):
         for mb in buffer.get(minibatch, rng):
             logp, ent, v = _evaluate(policy, value, mb)
-            adv = mb.advantages
-            if normalize_advantages and len(mb) > 1:
-                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-            log_ratio = logp - mb.log_probs
-            ratio = log_ratio.exp()
-            pg = -torch.min(adv * ratio, adv * ratio.clamp(1 - clip, 1 + clip)).mean()
-            if clip_value is not None:
-                v = mb.values + (v - mb.values).clamp(-clip_value, clip_value)
-            vl = (mb.returns - v).pow(2).mean()
-            el = ent.mean()
-            loss = pg + vf_coef * vl - ent_coef * el
+            loss, stats = ppo_loss(logp, ent, v, mb.log_probs, mb.values, mb.advantages,
+                                   mb.returns, clip=clip, vf_coef=vf_coef, ent_coef=ent_coef,
+                                   normalize_advantages=normalize_advantages,
+                                   clip_value=clip_value)
             xl = extra_loss(mb, policy) if extra_loss is not None else torch.zeros(())
             if extra_loss is not None:
                 if not isinstance(xl, torch.Tensor) or xl.numel() != 1:
@@ -131,15 +174,12 @@ def ppo_update(policy: Any, value: Any, optimizer: torch.optim.Optimizer,
             if max_grad_norm is not None:
                 nn.utils.clip_grad_norm_(params, max_grad_norm)
             optimizer.step()
-            with torch.no_grad():
-                kl = ((ratio - 1) - log_ratio).mean()
-                stats = {"policy_loss": pg, "value_loss": vl, "entropy": el, "approx_kl": kl,
-                         "clip_fraction": ((ratio - 1).abs() > clip).float().mean(),
-                         "extra_loss": xl.detach().reshape(()), "loss": loss}
-                for k, s in stats.items():
-                    sums[k] = sums.get(k, 0.0) + s.detach().float().cpu()
+            stats["extra_loss"] = xl.detach().reshape(())
+            stats["loss"] = loss.detach()
+            for k, st in stats.items():
+                sums[k] = sums.get(k, 0.0) + st.detach().float().cpu()
             n += 1
-            if target_kl is not None and float(kl) > 1.5 * target_kl:
+            if target_kl is not None and float(stats["approx_kl"]) > 1.5 * target_kl:
                 stop = True
                 break
         if stop:
