@@ -19,14 +19,16 @@ Every class takes ``device`` ("cpu", "cuda", "auto") and a seed; learners have
 """
 
 from .buffers import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer, SumTree
+from .dqn import DQN, DQNLearner, QNetwork, linear_schedule, masked_argmax
 from .evaluate import evaluate_policy
 from .networks import (CategoricalActor, GaussianActor, SquashedGaussianActor, TwinQCritic,
                        ValueCritic, make_generator, mlp, one_hot, resolve_device)
-from .ppo import PPO, make_vector_env, ppo_update
+from .ppo import PPO, make_vector_env, ppo_loss, ppo_update
 from .rollout import RolloutBatch, RolloutBuffer, gae
 from .sac import SAC, SACLearner
 
 __all__ = [
+    "DQN", "DQNLearner", "QNetwork", "linear_schedule", "masked_argmax", "ppo_loss",
     "CategoricalActor", "GaussianActor", "PPO", "PrioritizedReplayBuffer", "ReplayBatch",
     "ReplayBuffer", "RolloutBatch", "RolloutBuffer", "SAC", "SACLearner",
     "SquashedGaussianActor", "SumTree", "TwinQCritic", "ValueCritic", "evaluate_policy",

@@ -73,6 +73,9 @@ class ReplayBuffer:
         n_step, gamma: n-step folding (``n_step=1``: plain transitions); ``gamma`` is also
             the ``discounts`` value of one-step transitions.
         obs_dtype: storage dtype of observations (float32 default).
+        next_extras: names of ``extras`` that belong to ``next_obs`` rather than ``obs``
+            (e.g. ``"next_mask"``, the valid actions in the next state): an n-step row takes
+            them from its LAST folded step, as it does ``next_obs``.
     """
 
     def __init__(self, capacity: int, obs_shape: int | Sequence[int],
@@ -80,7 +83,8 @@ class ReplayBuffer:
                  seed: int | np.random.Generator | None = None,
                  extras: Mapping[str, int | Sequence[int]] | None = None,
                  n_step: int = 1, gamma: float = 0.99,
-                 obs_dtype: np.dtype | type = np.float32) -> None:
+                 obs_dtype: np.dtype | type = np.float32,
+                 next_extras: Sequence[str] = ()) -> None:
         if not isinstance(capacity, (int, np.integer)) or isinstance(capacity, bool) or capacity < 1:
             raise ValueError(f"capacity: expected an int >= 1, got {capacity!r}")
         if not isinstance(n_step, (int, np.integer)) or n_step < 1:
@@ -103,6 +107,10 @@ class ReplayBuffer:
         self.discounts = np.full(c, self.gamma, dtype=np.float32)
         self.extra_shapes = {k: _shape(f"extras[{k!r}]", v) for k, v in (extras or {}).items()}
         self.extras = {k: np.zeros((c, *s), dtype=np.float32) for k, s in self.extra_shapes.items()}
+        self.next_extras = tuple(next_extras)
+        unknown = sorted(set(self.next_extras) - set(self.extra_shapes))
+        if unknown:
+            raise ValueError(f"next_extras: {unknown} are not among extras {sorted(self.extra_shapes)}")
         self.pos = 0
         self.size = 0
         self._pending: deque[tuple] = deque()
@@ -164,19 +172,22 @@ class ReplayBuffer:
         for i in range(n):
             self._pending.append((o[i], a[i], float(r[i]), {k: v[i] for k, v in ex.items()}))
             end = bool(d[i]) or bool(tr[i])
+            nex = {k: ex[k][i] for k in self.next_extras}
             if len(self._pending) == self.n_step:
-                self._emit_first(no[i], float(d[i]))
+                self._emit_first(no[i], float(d[i]), nex)
             if end:
                 while self._pending:
-                    self._emit_first(no[i], float(d[i]))
+                    self._emit_first(no[i], float(d[i]), nex)
 
-    def _emit_first(self, next_obs: np.ndarray, terminated: float) -> None:
+    def _emit_first(self, next_obs: np.ndarray, terminated: float,
+                    next_ex: Mapping[str, np.ndarray] | None = None) -> None:
         """Folds the pending window into a transition starting at its first entry."""
         ret, disc = 0.0, 1.0
         for (_, _, r, _) in self._pending:
             ret += disc * r
             disc *= self.gamma
         o0, a0, _, ex0 = self._pending.popleft()
+        ex0 = {**ex0, **(next_ex or {})}
         self._write(o0[None], a0[None], np.array([ret], np.float32), next_obs[None],
                     np.array([terminated], np.float32), np.array([disc], np.float32),
                     {k: v[None] for k, v in ex0.items()})
