@@ -19,6 +19,7 @@ Every class takes ``device`` ("cpu", "cuda", "auto") and a seed; learners have
 """
 
 from .buffers import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer, SumTree
+from .ddpg import DDPG, TD3, DDPGLearner, DeterministicActor, action_change_penalty
 from .dqn import DQN, DQNLearner, QNetwork, linear_schedule, masked_argmax
 from .evaluate import evaluate_policy
 from .networks import (CategoricalActor, GaussianActor, SquashedGaussianActor, TwinQCritic,
@@ -28,6 +29,7 @@ from .rollout import RolloutBatch, RolloutBuffer, gae
 from .sac import SAC, SACLearner
 
 __all__ = [
+    "DDPG", "TD3", "DDPGLearner", "DeterministicActor", "action_change_penalty",
     "DQN", "DQNLearner", "QNetwork", "linear_schedule", "masked_argmax", "ppo_loss",
     "CategoricalActor", "GaussianActor", "PPO", "PrioritizedReplayBuffer", "ReplayBatch",
     "ReplayBuffer", "RolloutBatch", "RolloutBuffer", "SAC", "SACLearner",
