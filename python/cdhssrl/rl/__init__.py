@@ -21,6 +21,7 @@ Every class takes ``device`` ("cpu", "cuda", "auto") and a seed; learners have
 from .buffers import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer, SumTree
 from .ddpg import DDPG, TD3, DDPGLearner, DeterministicActor, action_change_penalty
 from .dqn import DQN, DQNLearner, QNetwork, linear_schedule, masked_argmax
+from .encoders import Encoded, LidarCNN1d, LSTMEncoder, SectorAttention, SplitEncoder
 from .evaluate import evaluate_policy
 from .networks import (CategoricalActor, GaussianActor, SquashedGaussianActor, TwinQCritic,
                        ValueCritic, make_generator, mlp, one_hot, resolve_device)
@@ -29,6 +30,7 @@ from .rollout import RolloutBatch, RolloutBuffer, gae
 from .sac import SAC, SACLearner
 
 __all__ = [
+    "Encoded", "LidarCNN1d", "LSTMEncoder", "SectorAttention", "SplitEncoder",
     "DDPG", "TD3", "DDPGLearner", "DeterministicActor", "action_change_penalty",
     "DQN", "DQNLearner", "QNetwork", "linear_schedule", "masked_argmax", "ppo_loss",
     "CategoricalActor", "GaussianActor", "PPO", "PrioritizedReplayBuffer", "ReplayBatch",
