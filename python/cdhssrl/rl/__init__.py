@@ -26,10 +26,14 @@ from .evaluate import evaluate_policy
 from .networks import (CategoricalActor, GaussianActor, SquashedGaussianActor, TwinQCritic,
                        ValueCritic, make_generator, mlp, one_hot, resolve_device)
 from .ppo import PPO, make_vector_env, ppo_loss, ppo_update
+from .recurrent_ppo import (RecurrentActorCritic, RecurrentBatch, RecurrentPPO,
+                            RecurrentRolloutBuffer, recurrent_ppo_update)
 from .rollout import RolloutBatch, RolloutBuffer, gae
 from .sac import SAC, SACLearner
 
 __all__ = [
+    "RecurrentActorCritic", "RecurrentBatch", "RecurrentPPO", "RecurrentRolloutBuffer",
+    "recurrent_ppo_update",
     "Encoded", "LidarCNN1d", "LSTMEncoder", "SectorAttention", "SplitEncoder",
     "DDPG", "TD3", "DDPGLearner", "DeterministicActor", "action_change_penalty",
     "DQN", "DQNLearner", "QNetwork", "linear_schedule", "masked_argmax", "ppo_loss",
