@@ -23,6 +23,7 @@ from .ddpg import DDPG, TD3, DDPGLearner, DeterministicActor, action_change_pena
 from .dqn import DQN, DQNLearner, QNetwork, linear_schedule, masked_argmax
 from .encoders import Encoded, LidarCNN1d, LSTMEncoder, SectorAttention, SplitEncoder
 from .evaluate import evaluate_policy
+from .her import HindsightRelabeler, her_relabel
 from .networks import (CategoricalActor, GaussianActor, SquashedGaussianActor, TwinQCritic,
                        ValueCritic, make_generator, mlp, one_hot, resolve_device)
 from .ppo import PPO, make_vector_env, ppo_loss, ppo_update
@@ -32,6 +33,7 @@ from .rollout import RolloutBatch, RolloutBuffer, gae
 from .sac import SAC, SACLearner
 
 __all__ = [
+    "HindsightRelabeler", "her_relabel",
     "RecurrentActorCritic", "RecurrentBatch", "RecurrentPPO", "RecurrentRolloutBuffer",
     "recurrent_ppo_update",
     "Encoded", "LidarCNN1d", "LSTMEncoder", "SectorAttention", "SplitEncoder",
