@@ -156,3 +156,45 @@ def test_bad_input_names_the_argument():
                 episode_starts=np.zeros(2), state=(np.zeros((1, 2, 3)), np.zeros((1, 2, 3))))
     with pytest.raises(ValueError, match="get_sequences"):
         next(buf.get_sequences(2, 1))
+
+
+class _CueEnv:
+    """Memory task: the first observation shows a cue (+-1), the next two show zeros; at the
+    third step the reward is 1 when the action names the cue. Any memoryless policy scores
+    0.5 in expectation; episodes of 3 steps make every chunk of 6 cross an episode start."""
+
+    def __new__(cls):
+        import gymnasium as gym
+
+        class Cue(gym.Env):
+            observation_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+            action_space = gym.spaces.Discrete(2)
+
+            def reset(self, seed=None, options=None):
+                super().reset(seed=seed)
+                self.t, self.cue = 0, int(self.np_random.integers(2))
+                return np.array([2 * self.cue - 1, 1], np.float32), {}
+
+            def step(self, a):
+                self.t += 1
+                done = self.t == 3
+                r = float(done and int(a) == self.cue)
+                return np.zeros(2, np.float32), r, done, False, {}
+        return Cue()
+
+
+def test_recurrent_ppo_learns_a_memory_task_beyond_any_memoryless_policy():
+    agent = RecurrentPPO(_CueEnv, n_envs=4, n_steps=24, seq_len=6, batch_seqs=4, n_epochs=4,
+                         learning_rate=3e-3, lstm_hidden=16, hidden=(16,), seed=0)
+    agent.learn(1440)  # 480 episodes; seeds 0 and 1 both checked (0.95 and 1.0 at the end)
+    env = _CueEnv()
+    wins = 0
+    for ep in range(40):
+        obs, _ = env.reset(seed=1000 + ep)
+        state, done, start = None, False, True
+        while not done:
+            a, state = agent.act(obs, state, episode_start=start)
+            obs, r, done, _, _ = env.step(a)
+            start = False
+        wins += r
+    assert wins / 40 > 0.9, wins  # a memoryless policy averages 0.5
