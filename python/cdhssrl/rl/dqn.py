@@ -338,7 +338,8 @@ class DQN:
                                                        exploration_initial_eps, 0.0, 1.0),
                                            check_float("exploration_final_eps",
                                                        exploration_final_eps, 0.0, 1.0),
-                                           exploration_fraction)
+                                           check_float("exploration_fraction",
+                                                       exploration_fraction, 0.0, 1.0))
         self.mask_fn = mask_fn
         self.seed = seed
         obs_dim = int(obs_space.shape[0])
