@@ -112,3 +112,13 @@ def test_init_uses_only_the_given_generator():
     for p, q in zip(a.parameters(), b.parameters()):
         assert torch.equal(p, q)
     assert all(torch.isfinite(p).all() for p in a.parameters())
+
+
+def test_twin_q_single_head_equals_the_batched_head():
+    q = TwinQCritic(4, 2, hidden=(8, 8), n=3, generator=torch.Generator().manual_seed(0))
+    obs, act = torch.randn(5, 4), torch.randn(5, 2)
+    allq = q.all_q(obs, act)
+    for i in range(3):
+        torch.testing.assert_close(q.head_q(obs, act, index=i), allq[i])
+    with pytest.raises(ValueError, match="index"):
+        q.head_q(obs, act, index=3)

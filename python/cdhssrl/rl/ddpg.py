@@ -169,7 +169,7 @@ class DDPGLearner:
             for p in self._critic_params:
                 p.requires_grad_(False)
             a_pi = self.actor(batch.obs, cond)
-            q_pi = self.critic.all_q(batch.obs, a_pi, cond)[0]
+            q_pi = self.critic.head_q(batch.obs, a_pi, cond, 0)
             for p in self._critic_params:
                 p.requires_grad_(True)
             pen = (self.penalty(a_pi, batch) if self.penalty is not None

@@ -380,6 +380,23 @@ class TwinQCritic(nn.Module):
                 h = self.act(h)
         return h.squeeze(-1)
 
+    def head_q(self, obs: torch.Tensor, action: torch.Tensor, cond: torch.Tensor | None = None,
+               index: int = 0) -> torch.Tensor:
+        """Head ``index`` alone, ``(B,)`` (equal to ``all_q(...)[index]`` at a fraction of
+        the cost; TD3's and DDPG's actor loss reads only ``Q_1``)."""
+        if not 0 <= index < self.n:
+            raise ValueError(f"index: expected 0 <= index < {self.n}, got {index!r}")
+        h = torch.cat([obs, action] if cond is None else [obs, action, cond.to(obs.dtype)], -1)
+        if h.shape[-1] != self.weights[0].shape[1]:
+            raise ValueError(f"obs/action/cond: concatenated width {h.shape[-1]}, expected "
+                             f"{self.weights[0].shape[1]}")
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.addmm(b[index], h, w[index])
+            if i < last:
+                h = self.act(h)
+        return h.squeeze(-1)
+
     def forward(self, obs: torch.Tensor, action: torch.Tensor,
                 cond: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
         return tuple(self.all_q(obs, action, cond).unbind(0))
