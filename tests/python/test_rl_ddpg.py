@@ -19,7 +19,8 @@ def _batch(n=8, obs_dim=3, act_dim=1, seed=0, extras=None):
     g = torch.Generator().manual_seed(seed)
     return ReplayBatch(obs=torch.randn(n, obs_dim, generator=g),
                        actions=torch.rand(n, act_dim, generator=g) * 2 - 1,
-                       rewards=torch.randn(n, generator=g), next_obs=torch.randn(n, obs_dim, generator=g),
+                       rewards=torch.randn(n, generator=g),
+                       next_obs=torch.randn(n, obs_dim, generator=g),
                        terminated=(torch.rand(n, generator=g) < 0.3).float(),
                        discounts=torch.full((n,), 0.9), indices=torch.arange(n),
                        weights=torch.ones(n), extras=extras or {})

@@ -29,7 +29,8 @@ def _batch(obs, actions, rewards, next_obs, terminated, discounts, weights=None,
     n = len(rewards)
     return ReplayBatch(obs=t(obs), actions=t(actions), rewards=t(rewards), next_obs=t(next_obs),
                        terminated=t(terminated), discounts=t(discounts),
-                       indices=torch.arange(n), weights=t(np.ones(n) if weights is None else weights),
+                       indices=torch.arange(n),
+                       weights=t(np.ones(n) if weights is None else weights),
                        extras={k: t(v) for k, v in (extras or {}).items()})
 
 

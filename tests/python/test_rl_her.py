@@ -53,6 +53,14 @@ def test_future_relabels_by_hand():
     np.testing.assert_allclose(np.bincount(t0, minlength=5) / t0.size, 0.2, atol=0.03)
 
 
+def test_same_seed_same_relabels():
+    obs, actions, next_obs, term, ag = _episode()
+    a, b, c = (her_relabel(obs, actions, next_obs, term, ag, goal=(1, 3), reward_fn=_reward,
+                           k=3, rng=s) for s in (7, 7, 8))
+    assert all(np.array_equal(a[key], b[key]) for key in a)
+    assert not np.array_equal(a["goal_index"], c["goal_index"])
+
+
 def test_final_and_episode_strategies_and_done_fn():
     obs, actions, next_obs, term, ag = _episode()
     fin = her_relabel(obs, actions, next_obs, term, ag, goal=(1, 3), reward_fn=_reward, k=2,
