@@ -50,6 +50,7 @@ import numpy as np
 import torch
 
 from ..rl import ReplayBuffer, SACLearner, make_generator
+from .collection import NStepWriter, make_train_vec, real_next_obs
 from .base import Agent, AgentConfig, EpisodeTracker, capture_rng, in_range, positive, restore_rng
 from .hssp import HSSP, OptionTransition
 from .options import N_OPTIONS, OPTION_NAMES, OptionTracker, check_threshold
@@ -227,7 +228,7 @@ class CDHSSRL(Agent):
         self._obs: np.ndarray | None = None
         self._option = np.zeros(n, dtype=np.int64)
         self._cur: list[OptionTransition | None] = [None] * n
-        self._hist: deque[dict[str, Any]] = deque()
+        self.nstep = NStepWriter(self.buffer, n, int(hp.n_step), float(hp.gamma))
         self._bc_obs: list[np.ndarray] = []  # warm-up states and the rule's options (warmup_clone)
         self._bc_opt: list[np.ndarray] = []
         self._bc_done = hp.warmup_steps == 0 or not hp.warmup_clone
@@ -257,19 +258,11 @@ class CDHSSRL(Agent):
         return {"task": c.task, "dynamics": c.dynamics, **c.env}
 
     def _make_train_env(self) -> Any:
-        from ..envs import make_vec
-        from ..safety import RiskModel, SafetyProjectionVec
-
         hp = self.hp
-        kw = self._env_kwargs()
-        if hp.train_max_steps is not None:  # the shorter of the two limits
-            kw["max_steps"] = min(int(hp.train_max_steps), int(kw.get("max_steps") or hp.train_max_steps))
-        kw.setdefault("random_start", float(hp.random_start))
-        venv = make_vec(self.config.benchmark, self.n, threads=int(hp.env_threads), split="train", **kw)
-        risk = RiskModel(tau=hp.risk_tau) if hp.risk_coef > 0 else None
-        rows = int(hp.rows_kept) if self.flags["projection"] and hp.project_actor else 0
-        return SafetyProjectionVec(venv, lambda_safe=hp.lambda_safe, rows_kept=rows, risk=risk,
-                                   enabled=bool(self.flags["projection"]))
+        return make_train_vec(self.config, self.n, threads=hp.env_threads, train_max_steps=hp.train_max_steps,
+                              random_start=hp.random_start, projection=bool(self.flags["projection"]), wrap=True,
+                              lambda_safe=hp.lambda_safe, rows_kept=self.rows_kept,
+                              risk_tau=hp.risk_tau if hp.risk_coef > 0 else None)
 
     def wrap_env(self, env: Any) -> Any:
         """Evaluation acts through the same safety projection (unless A3)."""
@@ -308,7 +301,7 @@ class CDHSSRL(Agent):
     def _reset(self) -> None:
         obs, infos = self.venv.reset(seed=self.seed + 1000 * int(self.tracker.total))
         self._obs = obs
-        self._hist.clear()
+        self.nstep.clear()
         if self.hssp is not None:
             dom = _field(infos, "domain", self.n).astype(np.int64)
             for i in range(self.n):
@@ -364,44 +357,16 @@ class CDHSSRL(Agent):
     def _store(self, obs: np.ndarray, a_safe: np.ndarray, r_low: np.ndarray, cond: np.ndarray | None,
                rows: np.ndarray | None, real_next: np.ndarray, term: np.ndarray, done: np.ndarray,
                next_cond: np.ndarray | None) -> None:
-        """n-step transitions of all members, in one buffer write per vector step.
-
-        ``self._hist`` holds the last (up to) ``n_step`` steps of every member; an entry is
-        emitted when it has ``n_step`` rewards after it, or when its member's episode ends
-        (then every entry still pending, each with the rewards up to the end)."""
-        hist, n_step, g = self._hist, int(self.hp.n_step), float(self.hp.gamma)
-        hist.append({"obs": obs, "a": a_safe, "r": r_low.astype(np.float64), "cond": cond, "rows": rows,
-                     "alive": np.ones(self.n, dtype=bool)})
-        L = len(hist)
-        r = np.stack([h["r"] for h in hist])  # (L, N)
-        alive = np.stack([h["alive"] for h in hist])
-        ret = np.zeros_like(r)
-        acc = np.zeros(self.n)
-        for j in range(L - 1, -1, -1):  # ret[j] = sum_{m >= j} g^(m - j) r[m]
-            acc = r[j] + g * acc
-            ret[j] = acc
-        emit = alive & done[None, :]
-        if L == n_step:
-            emit[0] |= alive[0]
-        js, ids = np.nonzero(emit)
-        if js.size == 0:
-            if L == n_step:
-                hist.popleft()
-            return
-        ex: dict[str, Any] = {}
+        """n-step transitions of all members, in one buffer write per vector step
+        (:class:`~cdhssrl.agents.collection.NStepWriter`)."""
+        ex: dict[str, np.ndarray] = {}
+        nex: dict[str, np.ndarray] = {}
         if self.hierarchical:
-            ex["cond"] = np.stack([hist[j]["cond"][i] for j, i in zip(js, ids)])
-            ex["next_cond"] = next_cond[ids]
+            ex["cond"] = cond
+            nex["next_cond"] = next_cond
         if self.rows_kept:
-            ex["rows"] = np.stack([hist[j]["rows"][i] for j, i in zip(js, ids)])
-        self.buffer.add(np.stack([hist[j]["obs"][i] for j, i in zip(js, ids)]),
-                        np.stack([hist[j]["a"][i] for j, i in zip(js, ids)]),
-                        ret[js, ids], real_next[ids], (term[ids] & done[ids]).astype(np.float32), extras=ex,
-                        discount=np.power(g, (L - js)).astype(np.float32))
-        for j, i in zip(js, ids):
-            hist[j]["alive"][i] = False
-        if L == n_step:
-            hist.popleft()
+            ex["rows"] = rows
+        self.nstep.add(obs, a_safe, r_low, real_next, term, done, ex, nex)
 
     def train_step(self) -> dict[str, float]:
         if self._obs is None:
@@ -424,11 +389,7 @@ class CDHSSRL(Agent):
         rows = infos.get("safety_rows")
         r_low = hp.reward_scale * (np.asarray(rew, dtype=np.float64) - hp.risk_coef * risk)
         done = np.asarray(term) | np.asarray(trunc)
-        real_next = next_obs
-        if done.any():
-            real_next = next_obs.copy()
-            for i in np.flatnonzero(done):
-                real_next[i] = infos["final_obs"][i]
+        real_next = real_next_obs(next_obs, done, infos)
         # options
         next_cond = None
         if self.hssp is not None:
