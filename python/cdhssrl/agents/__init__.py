@@ -9,6 +9,16 @@
 - :mod:`.cdhssrl_agent`: :class:`CDHSSRL` (Algorithm 1, vectorised) and the ablations,
   registered as ``cdhssrl``, ``a1_no_planner``, ``a2_flat``, ``a3_no_projection``,
   ``a4_no_risk`` and ``a5_no_switch_reg``.
+- :mod:`.collection`: the training vector environment (``make_train_vec``) and n-step
+  storage (``NStepWriter``) shared by CD-HSSRL and the baselines.
+- :mod:`.flat`: :class:`FlatAgent`, the base of the flat baselines (vectorised collection,
+  rule-based mode switch, optional projection, the discrete adapter), and its configs.
+- :mod:`.discrete`: the discrete action adapter (``DiscreteActions``, masks from the
+  safety rows), rows of the current state (``RowSource``) and their info wrappers.
+- :mod:`.paths`, :mod:`.evolutionary`: waypoint paths on the cost map, operators,
+  NSGA-II selection, the path tracker; the plan-then-track base.
+- Baselines (docs/baselines.md): :mod:`.hea_ppo` (``hea_ppo``), :mod:`.imtcmo`
+  (``imtcmo``), :mod:`.barriernet` (``barriernet``), :mod:`.ph_drl` (``ph_drl``).
 
 See docs/agents.md.
 """
@@ -21,8 +31,21 @@ from .reference import ReferenceAgent, ReferenceConfig
 from .cdhssrl_agent import ABLATIONS, CDHSSRL, METHOD_CLASSES, CDHSSRLConfig  # noqa: E402
 from .hssp import HSSP, OptionTransition, smdp_return, switching_loss
 from .options import LAND, N_OPTIONS, TRANSITION, WATER, OptionTracker, termination_reason
+from .collection import NStepWriter, StepBatch, make_train_vec
+from .discrete import ActionMaskInfo, DiscreteActions, RowSource, RowsInfo
+from .flat import FlatAgent, FlatConfig, OffPolicyConfig
+from .hea_ppo import HEAPPO, HEAPPOConfig
+from .imtcmo import IMTCMO, IMTCMOConfig
+from .barriernet import BarrierNet, BarrierNetConfig
+from .ph_drl import PHDRL, PHDRLConfig
 
-__all__ = ["ABLATIONS", "Agent", "AgentConfig", "CDHSSRL", "CDHSSRLConfig", "EnvFactory", "EpisodeTracker", "HSSP",
-           "LAND", "METHOD_CLASSES", "N_OPTIONS", "OptionTracker", "OptionTransition", "ReferenceAgent",
-           "ReferenceConfig", "TRANSITION", "WATER", "available_agents", "capture_rng", "get_agent",
-           "register_agent", "restore_rng", "smdp_return", "switching_loss", "termination_reason"]
+#: The baselines of issue #11 registered so far (docs/baselines.md).
+BASELINES = ("hea_ppo", "imtcmo", "barriernet", "ph_drl")
+
+__all__ = ["ABLATIONS", "ActionMaskInfo", "Agent", "AgentConfig", "available_agents", "BarrierNet",
+           "BarrierNetConfig", "BASELINES", "capture_rng", "CDHSSRL", "CDHSSRLConfig", "DiscreteActions",
+           "EnvFactory", "EpisodeTracker", "FlatAgent", "FlatConfig", "get_agent", "HEAPPO", "HEAPPOConfig",
+           "HSSP", "IMTCMO", "IMTCMOConfig", "LAND", "make_train_vec", "METHOD_CLASSES", "N_OPTIONS",
+           "NStepWriter", "OffPolicyConfig", "OptionTracker", "OptionTransition", "PHDRL", "PHDRLConfig",
+           "ReferenceAgent", "ReferenceConfig", "register_agent", "restore_rng", "RowsInfo", "RowSource",
+           "smdp_return", "StepBatch", "switching_loss", "termination_reason", "TRANSITION", "WATER"]
