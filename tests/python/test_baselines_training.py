@@ -1,0 +1,241 @@
+"""The baselines on the agent API: construction checks (action kinds, mode control),
+the shared flat collection (masks in infos, rule-based mode switch), each method's
+training-time part (HEA-PPO's PPO updates, IMTCMO's relaxation, BarrierNet's rows,
+pH-DRL's subgoal argmax), learn/predict/save/load round trips, refusal of another
+method's checkpoint, and ``cdhssrl train --method NAME`` / ``eval --checkpoint`` at the
+smoke preset."""
+
+from __future__ import annotations
+
+import json
+from typing import ClassVar
+
+import numpy as np
+import pytest
+import torch
+
+from cdhssrl.agents import BASELINES, Agent, FlatAgent, FlatConfig, get_agent, register_agent
+from cdhssrl.training import load_config, make_env_factory
+
+ENV = {"max_steps": 150}
+#: Small settings per method so that every distinctive part runs within a few hundred steps.
+SMALL = {
+    "hea_ppo": {"population": 8, "generations": 5, "hh_runs_per_update": 2, "hh_minibatch": 5},
+    "imtcmo": {"population": 8, "generations": 6},
+    "barriernet": {"learning_starts": 20},
+    "ph_drl": {"learning_starts": 20, "hl_batch": 4, "subgoal_every": 10},
+}
+
+
+def build(method, env=None, **agent):
+    cfg = load_config(None, method=method, preset="smoke", dynamics="planar", device="cpu", seed=0,
+                      env=dict(env or ENV), agent={**SMALL.get(method, {}), **agent})
+    return cfg, get_agent(method)(cfg, make_env_factory(cfg), torch.device("cpu"))
+
+
+class _DiscreteOnly(FlatAgent):
+    """A stand-in for a value-based method: it can only use the discrete adapter."""
+
+    config_cls = FlatConfig
+    supported_actions: ClassVar[tuple[str, ...]] = ("discrete",)
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.seen_masks, self.steps_seen = [], []
+
+    def act_batch(self, obs, infos):
+        mask = infos["action_mask"]
+        self.seen_masks.append(mask.copy())
+        return np.array([int(np.flatnonzero(m)[-1]) for m in mask])  # the last allowed pair
+
+    def observe(self, step):
+        self.steps_seen.append(step)
+        return {}
+
+    def predict(self, obs, info=None, state=None, deterministic=True):
+        m = self.mask_of(info)
+        return self.to_command(int(np.flatnonzero(m)[-1])), None
+
+
+register_agent("test_discrete_only", _DiscreteOnly, overwrite=True)
+
+
+def test_baselines_registered_and_unknown_names_list_them():
+    for name in BASELINES:
+        assert get_agent(name).name == name and issubclass(get_agent(name), Agent)
+    with pytest.raises(ValueError, match=r"known methods: .*barriernet.*hea_ppo.*imtcmo.*ph_drl"):
+        get_agent("barrier_net")
+    with pytest.raises(ValueError, match="known methods"):
+        load_config(None, method="hea-ppo", preset="smoke")
+
+
+def test_a_method_given_an_action_space_it_cannot_use_fails_at_construction():
+    with pytest.raises(ValueError, match=r"barriernet: cannot use a discrete action set \(agent.action_adapter"):
+        build("barriernet", action_adapter="discrete")
+    with pytest.raises(ValueError, match=r"test_discrete_only: cannot use the continuous .*action_adapter 'discrete'"):
+        build("test_discrete_only")
+    with pytest.raises(ValueError, match="action_adapter: expected 'none' or 'discrete'"):
+        build("ph_drl", action_adapter="grid")
+    # flat methods use the environment's rule-based mode switch
+    cfg = load_config(None, method="ph_drl", preset="smoke", dynamics="planar", env={"mode_control": "agent"})
+    with pytest.raises(ValueError, match=r"env.mode_control: ph_drl is a flat method"):
+        get_agent("ph_drl")(cfg, make_env_factory(cfg), torch.device("cpu"))
+
+
+def test_flat_collection_masks_the_pairs_the_rows_forbid():
+    _, m = build("test_discrete_only", env={"max_steps": 60}, action_adapter="discrete", n_v=3, n_omega=3,
+                 v_min=-1.0, num_envs=2)
+    assert m.venv.unwrapped.envs[0].mode_control == "auto"  # the rule-based mode switch
+    for _ in range(5):
+        m.train_step()
+    assert len(m.seen_masks) == 5 and m.seen_masks[0].shape == (2, 9)
+    # the masks handed to act_batch are those of the members' states at that moment
+    A, b, _, count = m.current_rows()
+    assert np.array_equal(m._infos["action_mask"], m.actions.masks(A, b, count))
+    step = m.steps_seen[-1]
+    assert step.action.shape == (2,) and np.allclose(step.a_exec, m.actions.command(step.action))
+    assert m.env_steps == 10
+    # evaluation sees the same masks through wrap_env
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    obs, info = env.reset(seed=0, options={"episode": 2})
+    assert info["action_mask"].shape == (9,)
+    a, _ = m.predict(obs, info)
+    assert a.shape == (2,)
+    with pytest.raises(ValueError, match="action_mask"):
+        m.predict(obs, {})
+
+
+def test_hea_ppo_plans_per_episode_and_updates_the_hyper_heuristic():
+    _, m = build("hea_ppo", env={"max_steps": 30}, random_start=0.0)
+    before = [p.detach().clone() for p in m.hh_actor.parameters()]
+    for _ in range(35):  # every member finishes one episode: 2 plans each, 8 runs of 5 generations
+        m.train_step()
+    assert m.hh_updates >= 3  # one update per 2 planning runs
+    assert any(not torch.equal(a, b) for a, b in zip(before, m.hh_actor.parameters()))
+    assert m.op_counts.sum() >= 8 * 5
+    # the tracked path starts at the robot and ends at the goal
+    env = m.members[0]
+    path = m._trackers[0]._plan
+    assert np.allclose(path[-1], env.spec_.goal)
+    x, y, _ = env.robot_pose
+    assert np.hypot(*(path[0] - np.array([x, y]))) < 3.0  # planned at the episode's start
+
+
+def test_imtcmo_relaxation_shrinks_and_the_plan_keeps_the_endpoints():
+    _, m = build("imtcmo", generations=8)
+    assert not m.trainable
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    env.reset(seed=0, options={"episode": 1})
+    pb = m.problem(env)
+    path = m.plan(pb, np.random.default_rng(0), learn=False)
+    eps = np.asarray(m.eps_history)
+    assert len(eps) == 8 and np.all(np.diff(eps) <= 0) and eps[-1] < eps[0]
+    assert np.allclose(path[0], pb.start) and np.allclose(path[-1], pb.goal)
+    # the chosen path is no worse on violation than the straight line it started from
+    line = np.stack([pb.start + t * (pb.goal - pb.start) for t in np.linspace(0, 1, m.hp.n_waypoints)])[None]
+    assert pb.total_violation(pb.evaluate(path[None])[1])[0] <= pb.total_violation(pb.evaluate(line)[1])[0] + 1e-9
+
+
+def test_barriernet_executes_the_qp_of_its_rows_and_learns_through_it():
+    _, m = build("barriernet", env={"max_steps": 60})
+    for _ in range(40):
+        m.train_step()
+    assert m.sac.n_updates == (m.env_steps - 20) // m.hp.env_steps_per_update
+    n = len(m.buffer)
+    rows, acts = m.buffer.extras["rows"][:n], m.buffer.actions[:n]
+    gains = 0.5 * m.hp.gain_max * (m.buffer.extras["out"][:n, 2:] + 1.0)
+    assert np.all(gains > 0) and np.all(gains < m.hp.gain_max)
+    # the executed command meets the rows with their gains where they were feasible
+    from cdhssrl.agents.barriernet import _SLOT
+
+    kinds = m.buffer.extras["kinds"][:n].astype(np.int64)
+    g1 = np.concatenate([gains, np.ones((n, 1))], 1)
+    scale = np.take_along_axis(g1, _SLOT[kinds], 1)
+    viol = np.einsum("nkj,nj->nk", rows[..., :2], acts) - rows[..., 2] * scale
+    ok = np.abs(acts).sum(1) > 0  # (0, 0) is the fallback of contradictory rows
+    assert np.all(viol[ok] <= 1e-3 * (1 + np.abs(rows[ok][..., 2])))
+    stats = m.train_step()
+    assert all(0 < stats[f"gain_{k}"] < 4 for k in ("obstacle", "shore"))
+
+
+def test_ph_drl_picks_the_argmax_value_subgoal():
+    _, m = build("ph_drl")
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    obs, info = env.reset(seed=0, options={"episode": 4})
+    cands = m.candidates(obs[None])[0]
+    target = cands[len(cands) // 2 + 1]
+
+    class _Known(torch.nn.Module):  # Q_H(s, g) = -|g - target|^2: the best is the target
+        def forward(self, x):
+            g = x[..., -2:] * m.wp_scale
+            return -(g - torch.as_tensor(target, dtype=x.dtype)).pow(2).sum(-1, keepdim=True)
+
+    m.q_high = _Known()
+    _, state = m.predict(obs, info, None)
+    slot, off = state[0], state[1]
+    assert slot * len(m.offsets) + off == len(cands) // 2 + 1
+    # and in training: the members' chosen subgoals are their argmax candidates (epsilon 0)
+    m.hp.hl_epsilon = 0.0
+    m._reset()
+    c = m.candidates(m._obs)
+    v = m.candidate_values(m._obs, c)
+    assert np.array_equal(m._slot * len(m.offsets) + m._off, v.argmax(1))
+
+
+def test_ph_drl_learns_both_levels():
+    _, m = build("ph_drl", env={"max_steps": 40})
+    for _ in range(60):
+        stats = m.train_step()
+    assert m.sac.n_updates > 0 and stats["hl_updates"] > 0 and np.isfinite(stats["hl_loss"])
+    n = len(m.buffer)
+    assert np.abs(m.buffer.extras["cond"][:n]).max() > 0  # the low level is conditioned on subgoals
+
+
+@pytest.mark.parametrize("method", BASELINES)
+def test_learn_predict_save_load_round_trip(method, tmp_path):
+    _, m = build(method)
+    m.learn(120)
+    assert m.env_steps >= (120 if m.trainable else 0)
+    p = m.save(tmp_path / "agent.pt")
+    m2 = Agent.load(p)
+    assert type(m2) is type(m) and m2.env_steps == m.env_steps
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    env2 = m2.wrap_env(make_env_factory(m2.config)("val"))
+    obs, info = env.reset(seed=0, options={"episode": 5})
+    obs2, info2 = env2.reset(seed=0, options={"episode": 5})
+    m.bind(env)
+    m2.bind(env2)
+    st = st2 = None
+    for _ in range(3):
+        a, st = m.predict(obs, info, st)
+        a2, st2 = m2.predict(obs2, info2, st2)
+        assert np.allclose(a, a2)  # the loaded agent acts as the saved one
+        obs, _, _, _, info = env.step(a)
+        obs2, _, _, _, info2 = env2.step(a2)
+    other = "ph_drl" if method != "ph_drl" else "barriernet"
+    with pytest.raises(ValueError, match="not a"):
+        get_agent(other).load(p)
+    _, o = build(other)
+    with pytest.raises(ValueError, match=method):
+        o.load_state_dict(m.state_dict())
+    with pytest.raises(ValueError, match="obs"):
+        m.predict(np.zeros(3), info, None)
+
+
+@pytest.mark.parametrize("method", BASELINES)
+def test_cli_train_and_eval_at_the_smoke_preset(method, tmp_path, capsys):
+    from cdhssrl.cli import main
+
+    out = tmp_path / "run"
+    conf = tmp_path / "c.json"
+    conf.write_text(json.dumps({"env": ENV, "agent": SMALL[method]}))
+    args = ["train", "--config", str(conf), "--method", method, "--preset", "smoke", "--dynamics", "planar",
+            "--seed", "0", "--device", "cpu", "--quiet", "--out", str(out)]
+    assert main(args) == 0
+    ckpt = out / "last.pt"
+    assert ckpt.exists()
+    rc = main(["eval", "--checkpoint", str(ckpt), "--split", "val", "--episodes", "1", "--out", str(tmp_path / "ev")])
+    assert rc == 0
+    metrics = json.loads((tmp_path / "ev" / "metrics.json").read_text())
+    assert metrics["method"] == method and metrics["episodes"] == 1
+    capsys.readouterr()

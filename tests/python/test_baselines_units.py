@@ -1,0 +1,223 @@
+"""Distinctive parts of the baselines, on hand-made inputs: the discrete adapter and its
+masks, path operators and scoring, constrained domination, the shrinking relaxation, the
+barrier QP layer and its gains, the subgoal candidates and selection."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from cdhssrl.agents.barriernet import BARRIER_KINDS, barrier_qp, gains_of
+from cdhssrl.agents.discrete import DiscreteActions, RowSource, check_action_kind
+from cdhssrl.agents.hea_ppo import FEATURES, search_features
+from cdhssrl.agents.imtcmo import relaxation
+from cdhssrl.agents.paths import (OPERATORS, PathProblem, apply_operator, crowding_distance, initial_population,
+                                  knee_point, nondominated_ranks, nsga2_select)
+from cdhssrl.agents.ph_drl import candidates, select_subgoal
+from cdhssrl.safety import KIND_CODES
+
+
+# ---------------------------------------------------------------------- discrete adapter
+def test_grid_pairs_and_index_to_command():
+    acts = DiscreteActions(3, 5, v_range=(0.0, 1.0))
+    assert acts.n == 15
+    assert np.allclose(acts.command(0), [0.0, -1.0]) and np.allclose(acts.command(14), [1.0, 1.0])
+    assert np.allclose(acts.command(np.array([7])), [[0.5, 0.0]])
+    with pytest.raises(ValueError, match="index"):
+        acts.command(15)
+    with pytest.raises(ValueError, match="n_omega"):
+        DiscreteActions(3, 0)
+    with pytest.raises(ValueError, match="pairs"):
+        DiscreteActions(pairs=[[2.0, 0.0]])
+
+
+def test_mask_forbids_pairs_beyond_a_row_with_tolerance_in_command_units():
+    acts = DiscreteActions(3, 3, v_range=(0.0, 1.0), tol=1e-3)  # v in {0, .5, 1}, w in {-1, 0, 1}
+    # a collision row stored with |A| = 10: v <= 0.5 (b / |A| = 0.5 in command units)
+    A = np.array([[[10.0, 0.0]]])
+    m = acts.masks(A, np.array([[5.0]]))[0]
+    assert m.tolist() == [True] * 6 + [False] * 3
+    # v <= 0.49: the v = 0.5 pairs violate by 0.01 > tol; v <= 0.4995: by 5e-4 < tol
+    assert acts.masks(A, np.array([[4.9]]))[0].tolist() == [True] * 3 + [False] * 6
+    assert acts.masks(A, np.array([[4.995]]))[0].tolist() == [True] * 6 + [False] * 3
+    # rows beyond count are ignored
+    assert acts.masks(np.array([[[10.0, 0.0], [0.0, 1.0]]]), np.array([[5.0, -5.0]]), np.array([1]))[0].sum() == 6
+    # turning left forbidden too (w <= 0, a give-way row with |A| = 1)
+    m2 = acts.masks(np.array([[[10.0, 0.0], [0.0, 1.0]]]), np.array([[5.0, 0.0]]))[0]
+    assert m2.reshape(3, 3).tolist() == [[True, True, False], [True, True, False], [False, False, False]]
+
+
+def test_contradictory_rows_keep_the_least_violating_pairs():
+    acts = DiscreteActions(3, 3)
+    # v <= -0.5 (no pair has v < 0) and nothing else: every pair violates; v = 0 violates least
+    m = acts.masks(np.array([[[1.0, 0.0]]]), np.array([[-0.5]]))[0]
+    assert m.reshape(3, 3).tolist() == [[True] * 3, [False] * 3, [False] * 3]
+
+
+def test_masks_agree_with_the_rows_of_a_real_state():
+    import gymnasium as gym
+
+    import cdhssrl.envs  # noqa: F401
+    from cdhssrl.safety import ConstraintBuilder
+
+    env = gym.make("cdhssrl/LandNav-v0", dynamics="planar", max_steps=400)  # BARN: obstacles near
+    acts = DiscreteActions(5, 7, v_range=(-1.0, 1.0), tol=0.0)
+    src, cb = RowSource(), ConstraintBuilder()
+    obs, _ = env.reset(seed=0, options={"episode": 3})
+    forbidden_seen = 0
+    for t in range(60):
+        A, b, kind, count = src.rows([env.unwrapped])
+        mask = acts.masks(A, b, count)[0]
+        rows = cb.rows(env.unwrapped)
+        want = np.array([bool(np.all(rows.A @ p.astype(np.float64) <= rows.b)) for p in acts.pairs])
+        if want.any():
+            assert np.array_equal(mask, want), t
+        forbidden_seen += int((~want).sum())
+        obs, _, term, trunc, _ = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        if term or trunc:
+            break
+    assert forbidden_seen > 0  # the check saw forbidden pairs, not only an empty row set
+    env.close()
+
+
+def test_nearest_rows_by_margin_with_kinds():
+    A = np.array([[[10.0, 0.0], [1.0, 0.0], [0.0, 3.0]]])
+    b = np.array([[5.0, 0.1, 3.0]])  # margins 0.5, 0.1, 1.0
+    kind = np.array([[0, 4, 2]], dtype=np.uint8)
+    rows, kinds = RowSource.nearest(A, b, kind, np.array([3]), 2)
+    assert np.allclose(rows[0], [[1.0, 0.0, 0.1], [10.0, 0.0, 5.0]]) and kinds[0].tolist() == [4, 0]
+    rows, kinds = RowSource.nearest(A, b, kind, np.array([1]), 2)  # one used row: the rest unused
+    assert np.allclose(rows[0, 1], [0, 0, 1]) and kinds[0, 1] == 255
+
+
+def test_action_kind_check_names_the_setting():
+    check_action_kind("x", ("box", "discrete"), "discrete")
+    with pytest.raises(ValueError, match=r"ddqn: cannot use the continuous .*action_adapter 'discrete'"):
+        check_action_kind("ddqn", ("discrete",), "none")
+    with pytest.raises(ValueError, match=r"barriernet: cannot use a discrete action set"):
+        check_action_kind("barriernet", ("box",), "discrete")
+
+
+# ---------------------------------------------------------------------- paths
+def _problem(**kw):
+    G = np.zeros((10, 20))
+    G[:, 10] = 1.0  # one column of cost 1
+    lethal = np.zeros((10, 20), dtype=bool)
+    lethal[5, 15] = True
+    dom = np.full((10, 20), 2)  # land
+    return PathProblem(G, lethal, dom, 1.0, 0.0, 0.0, (0.5, 5.5), (19.5, 5.5), sample_spacing=0.01, **kw)
+
+
+def test_path_objectives_and_violations_on_a_hand_map():
+    pb = _problem(energy_budget=1.0)
+    line = np.array([[[0.5, 5.5], [19.5, 5.5]]])
+    f, cv = pb.evaluate(line)
+    assert np.isclose(f[0, 0], 19.0)
+    assert np.isclose(f[0, 1], 1.0, atol=0.02)  # the cost-1 column is 1 m wide
+    assert np.isclose(f[0, 2], 19.0 / 1.5, atol=1e-6)  # land: 1 / 1.5 s per metre
+    assert np.isclose(cv[0, 0], 1.0, atol=0.02)  # one lethal cell crossed
+    assert cv[0, 1] == 0.0  # the straight line is the budget (factor 1)
+    detour = np.array([[[0.5, 5.5], [10.0, 9.5], [19.5, 5.5]]])
+    f2, cv2 = pb.evaluate(detour)
+    assert f2[0, 0] > 19.0 and cv2[0, 0] == 0.0 and cv2[0, 1] > 0.0  # longer: over the energy budget
+
+
+@pytest.mark.parametrize("op", OPERATORS)
+def test_every_operator_keeps_the_endpoints(op):
+    rng = np.random.default_rng(0)
+    pb = _problem()
+    pop = initial_population(pb, 12, 8, 2.0, rng)
+    mates = initial_population(pb, 12, 8, 2.0, rng)
+    child = apply_operator(op, pop, mates, rng, sigma=1.0)
+    assert child.shape == pop.shape
+    assert np.array_equal(child[:, 0], pop[:, 0]) and np.array_equal(child[:, -1], pop[:, -1])
+    assert np.allclose(pop[:, 0], pb.start) and np.allclose(pop[:, -1], pb.goal)
+    if op in ("gaussian_mutation", "reset_point", "differential", "smoothing"):
+        assert not np.allclose(child[:, 1:-1], pop[:, 1:-1])
+    with pytest.raises(ValueError, match="unknown operator"):
+        apply_operator("teleport", pop, mates, rng, sigma=1.0)
+
+
+def test_constrained_domination_ranks_and_selection():
+    f = np.array([[1.0, 1.0], [2.0, 2.0], [1.0, 3.0], [3.0, 1.0], [0.0, 0.0]])
+    cv = np.array([0.0, 0.0, 0.0, 0.0, 2.0])  # the best objectives, but infeasible
+    assert nondominated_ranks(f[:4]).tolist() == [0, 1, 1, 1]
+    r = nondominated_ranks(f, cv)
+    assert r[4] > r.max(initial=0, where=np.arange(5) < 4) - 0  # infeasible ranks behind every feasible one
+    assert nondominated_ranks(f, cv, eps=2.0)[4] == 0  # within the relaxation it is feasible and dominates all
+    keep = nsga2_select(f, cv, 2)
+    assert 0 in keep and 4 not in keep
+    cd = crowding_distance(np.array([[0.0, 3.0], [1.0, 2.0], [2.0, 1.0], [3.0, 0.0]]))
+    assert np.isinf(cd[0]) and np.isinf(cd[3]) and np.allclose(cd[1:3], [4 / 3, 4 / 3])
+    assert knee_point(np.array([[0.0, 1.0], [0.3, 0.3], [1.0, 0.0]])) == 1
+
+
+def test_relaxation_shrinks_monotonically_to_zero():
+    t = np.arange(0, 31)
+    eps = relaxation(t, 30, 5.0, 2.0)
+    assert eps[0] == 5.0 and eps[-1] == 0.0
+    assert np.all(np.diff(eps) <= 0) and np.all(np.diff(eps)[:-1] < 0)
+    assert np.isclose(relaxation(15, 30, 5.0, 2.0), 5.0 * 0.25)
+
+
+def test_search_features_layout():
+    F = np.array([10.0, 12.0, 14.0])
+    x = search_features(3, 10, F, 20.0, np.array([True, False, False]), 0.5, 0.1, 2, 1)
+    assert x.shape == (len(FEATURES),) and x.dtype == np.float32
+    assert np.isclose(x[0], 0.3) and np.isclose(x[1], 0.5) and np.isclose(x[4], 1 / 3)
+    assert x[8 + 1] == 1.0 and x[8:].sum() == 1.0
+
+
+# ---------------------------------------------------------------------- barrier layer
+def test_barrier_gains_are_positive_and_bounded():
+    out = torch.tensor([[0.0, 0.0] + [-1.0] * 5, [0.0, 0.0] + [1.0] * 5, [0.0, 0.0] + [0.3] * 5])
+    g = gains_of(out, 4.0)
+    assert g.shape == (3, len(BARRIER_KINDS))
+    assert torch.all(g >= 0) and torch.all(g <= 4.0)
+    assert torch.allclose(g[2], torch.full((5,), 2.6))
+    # through tanh the gains stay strictly inside (0, 4) for any finite logit
+    logits = torch.tensor([-30.0, -3.0, 0.0, 3.0, 30.0]).reshape(1, 5)
+    g2 = gains_of(torch.cat([torch.zeros(1, 2), torch.tanh(logits.double()).float()], 1), 4.0)
+    assert torch.all(g2[0, 1:4] > 0) and torch.all(g2[0, 1:4] < 4.0)
+
+
+def test_barrier_qp_scales_the_class_k_term_and_is_differentiable():
+    ob = KIND_CODES["obstacle"]
+    rows = torch.tensor([[[1.0, 0.0, 0.25]]])  # v <= 0.25 p
+    kinds = torch.tensor([[ob]])
+    out = torch.tensor([[1.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9]], requires_grad=True)  # obstacle gain 4 (0+1)/2 = 2
+    a = barrier_qp(out, rows, kinds, 4.0)
+    assert torch.allclose(a, torch.tensor([[0.5, 0.0]]), atol=1e-6)
+    a[0, 0].backward()
+    assert np.isclose(float(out.grad[0, 2]), 0.25 * 2.0, atol=1e-5)  # d(0.25 * 4 (x+1)/2)/dx
+    assert float(out.grad[0, 0]) == 0.0  # u_ref's v is cut off by the active row
+    # a non-barrier row (stability) is not scaled; a feasible reference passes unchanged
+    st = KIND_CODES["stability"]
+    a2 = barrier_qp(torch.tensor([[1.0, 0.0, -1.0, 0, 0, 0, 0]]), torch.tensor([[[1.0, 0.0, 0.6]]]),
+                    torch.tensor([[st]]), 4.0)
+    assert torch.allclose(a2, torch.tensor([[0.6, 0.0]]), atol=1e-6)
+    a3 = barrier_qp(torch.tensor([[0.1, 0.2, 0, 0, 0, 0, 0]]), rows, kinds, 4.0)
+    assert torch.allclose(a3, torch.tensor([[0.1, 0.2]]))
+
+
+# ---------------------------------------------------------------------- subgoals
+def test_candidates_along_and_around_the_plan():
+    layout = slice(2, 12)  # two waypoints x 5
+    obs = np.zeros((1, 14), dtype=np.float32)
+    obs[0, 2:7] = [0.2, 0.0, 1, 0, 0]  # (2, 0) m with scale 10
+    obs[0, 7:12] = [0.2, 0.3, 1, 0, 0]  # (2, 3) m
+    c = candidates(obs, layout, 10.0, np.array([-1.5, 0.0, 1.5]), 2)
+    assert c.shape == (1, 6, 2)
+    # slot 0: the segment robot -> (2, 0) points along +x, its left normal is +y
+    assert np.allclose(c[0, :3], [[2.0, -1.5], [2.0, 0.0], [2.0, 1.5]], atol=1e-6)
+    # slot 1: segment (2, 0) -> (2, 3) points along +y, its left normal is -x
+    assert np.allclose(c[0, 3:], [[3.5, 3.0], [2.0, 3.0], [0.5, 3.0]], atol=1e-6)
+
+
+def test_subgoal_selection_picks_the_argmax_value():
+    v = np.array([[0.1, 0.5, -1.0], [3.0, 2.0, 2.5]])
+    assert select_subgoal(v).tolist() == [1, 0]
+    rng = np.random.default_rng(0)
+    picks = np.array([select_subgoal(v, 1.0, rng) for _ in range(200)])
+    assert set(picks[:, 0].tolist()) == {0, 1, 2}  # epsilon 1: uniform
