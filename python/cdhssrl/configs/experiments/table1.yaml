@@ -6,8 +6,9 @@ caption: "Test split of each benchmark; SSI and CTS on crossdomain only (the oth
 # methods (and to pending until they exist); a pending method is a missing cell.
 methods: [cdhssrl, reference, ippo, ddqn, hea_ppo, imtcmo, apf_dqn, i_ddpg, morl, rlca, apf_d3qnper, clppo_gic,
           barriernet, ph_drl, mp_dql]
-# the 13 baselines of issue #11 (names from the issue), not registered yet
-pending: [ippo, ddqn, hea_ppo, imtcmo, apf_dqn, i_ddpg, morl, rlca, apf_d3qnper, clppo_gic, barriernet, ph_drl, mp_dql]
+# the baselines of issue #11 (names from the issue) not registered yet (hea_ppo, imtcmo,
+# barriernet and ph_drl are: docs/baselines.md)
+pending: [ippo, ddqn, apf_dqn, i_ddpg, morl, rlca, apf_d3qnper, clppo_gic, mp_dql]
 benchmarks: [crossdomain, water, dynamic_water, land]
 tasks: [mixed]
 seeds: [0, 1, 2, 3, 4]
