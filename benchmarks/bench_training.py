@@ -1,6 +1,7 @@
 """Training throughput: our agents against Stable-Baselines3's SAC, same env, same steps, one run.
 
-For each of our methods (default: cdhssrl and a2_flat at the quick preset) the agent is
+For each of our methods (default: cdhssrl and a2_flat at the quick preset; any trainable
+registered method, e.g. the baselines ``hea_ppo barriernet ph_drl``) the agent is
 built from the preset and ``learn(steps)`` is timed, updates included (``learning_starts``
 is lowered to ``--learning-starts`` for every contender so that most of the run updates).
 Stable-Baselines3's SAC runs on the same benchmark for the same number of env steps twice:
@@ -43,7 +44,9 @@ def _ours(method: str, steps: int, learning_starts: int, dynamics: str, seed: in
     t = time.perf_counter()
     agent.learn(s0 + steps)
     wall = time.perf_counter() - t
-    out = {"steps": agent.env_steps - s0, "wall_s": wall, "updates": int(agent.sac.n_updates),
+    sac = getattr(agent, "sac", None)  # the evolutionary planners count PPO updates of their hyper-heuristic
+    updates = int(sac.n_updates) if sac is not None else int(getattr(agent, "hh_updates", 0))
+    out = {"steps": agent.env_steps - s0, "wall_s": wall, "updates": updates,
            "num_envs": int(agent.hp.num_envs)}
     agent.close()
     return out

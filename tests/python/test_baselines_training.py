@@ -222,6 +222,19 @@ def test_learn_predict_save_load_round_trip(method, tmp_path):
         m.predict(np.zeros(3), info, None)
 
 
+def test_resume_continues_a_baseline_run(tmp_path):
+    from cdhssrl.training.runner import train
+
+    def cfg(steps):
+        return load_config(None, method="barriernet", preset="smoke", dynamics="planar", device="cpu", seed=0,
+                           out_dir=str(tmp_path / "run"), env=dict(ENV), agent=dict(SMALL["barriernet"]),
+                           total_steps=steps, eval_every=200, checkpoint_every=100, eval_episodes=1)
+
+    assert train(cfg(200), progress=False).steps == 200
+    res = train(cfg(300), resume=True, progress=False)
+    assert res.resumed_from == 200 and res.steps == 300
+
+
 @pytest.mark.parametrize("method", BASELINES)
 def test_cli_train_and_eval_at_the_smoke_preset(method, tmp_path, capsys):
     from cdhssrl.cli import main

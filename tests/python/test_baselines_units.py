@@ -144,7 +144,7 @@ def test_constrained_domination_ranks_and_selection():
     cv = np.array([0.0, 0.0, 0.0, 0.0, 2.0])  # the best objectives, but infeasible
     assert nondominated_ranks(f[:4]).tolist() == [0, 1, 1, 1]
     r = nondominated_ranks(f, cv)
-    assert r[4] > r.max(initial=0, where=np.arange(5) < 4) - 0  # infeasible ranks behind every feasible one
+    assert r[4] > r[:4].max()  # the infeasible one ranks behind every feasible one
     assert nondominated_ranks(f, cv, eps=2.0)[4] == 0  # within the relaxation it is feasible and dominates all
     keep = nsga2_select(f, cv, 2)
     assert 0 in keep and 4 not in keep

@@ -89,7 +89,8 @@ class BarrierSAC(SACLearner):
         self.critic_optimizer = _adam(self._critic_params, self.lr, self.device)
         self.gain_max = float(gain_max)
 
-    def update(self, batch: Any, *args: Any, stats: bool = True, **kw: Any) -> dict[str, torch.Tensor]:  # type: ignore[override]
+    def update(self, batch: Any, *args: Any, stats: bool = True,  # type: ignore[override]
+               **kw: Any) -> dict[str, torch.Tensor]:
         ex = batch.extras
         rows, kinds, nrows, nkinds = ex["rows"], ex["kinds"], ex["next_rows"], ex["next_kinds"]
         obs, next_obs = batch.obs, batch.next_obs
