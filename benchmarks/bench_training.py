@@ -36,8 +36,10 @@ def _ours(method: str, steps: int, learning_starts: int, dynamics: str, seed: in
     from cdhssrl.agents import get_agent
     from cdhssrl.training import load_config, make_env_factory
 
+    fields = get_agent(method).config_cls.field_names()
+    agent_kw = {"learning_starts": learning_starts} if "learning_starts" in fields else {}
     cfg = load_config(None, method=method, preset="quick", benchmark="crossdomain", dynamics=dynamics, seed=seed,
-                      device=device, agent={"learning_starts": learning_starts}, out_dir="/tmp/bench_training")
+                      device=device, agent=agent_kw, out_dir="/tmp/bench_training")
     agent = get_agent(method)(cfg, make_env_factory(cfg), torch.device(device))
     agent.train_step()  # build and reset the environments outside the timed part
     s0 = agent.env_steps
