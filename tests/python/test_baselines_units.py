@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from cdhssrl.agents.barriernet import BARRIER_KINDS, barrier_qp, gains_of
-from cdhssrl.agents.discrete import DiscreteActions, RowSource, check_action_kind
+from cdhssrl.agents.discrete import DiscreteActions, RowSource, check_action_kind, masked_argmax, masked_uniform
 from cdhssrl.agents.hea_ppo import FEATURES, search_features
 from cdhssrl.agents.imtcmo import relaxation
 from cdhssrl.agents.paths import (OPERATORS, PathProblem, apply_operator, crowding_distance, initial_population,
@@ -79,6 +79,18 @@ def test_masks_agree_with_the_rows_of_a_real_state():
             break
     assert forbidden_seen > 0  # the check saw forbidden pairs, not only an empty row set
     env.close()
+
+
+def test_masked_argmax_and_masked_exploration_never_pick_a_forbidden_pair():
+    q = np.array([[5.0, 1.0, 3.0], [0.0, -1.0, -2.0]])
+    mask = np.array([[False, True, True], [False, False, True]])
+    assert masked_argmax(q, mask).tolist() == [2, 2]
+    assert masked_argmax(torch.tensor(q), mask).tolist() == [2, 2]
+    rng = np.random.default_rng(0)
+    draws = np.stack([masked_uniform(mask, rng) for _ in range(300)])
+    assert set(draws[:, 0].tolist()) == {1, 2} and set(draws[:, 1].tolist()) == {2}
+    with pytest.raises(ValueError, match="at least one"):
+        masked_argmax(q, np.zeros((2, 3), dtype=bool))
 
 
 def test_nearest_rows_by_margin_with_kinds():

@@ -25,7 +25,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["ActionMaskInfo", "DiscreteActions", "RowSource", "RowsInfo", "check_action_kind"]
+__all__ = ["ActionMaskInfo", "DiscreteActions", "RowSource", "RowsInfo", "check_action_kind", "masked_argmax",
+           "masked_uniform"]
 
 
 class DiscreteActions:
@@ -234,3 +235,25 @@ class RowsInfo(gym.Wrapper):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
         obs, r, term, trunc, info = self.env.step(action)
         return obs, r, term, trunc, self._add(info)
+
+
+def masked_argmax(values: Any, mask: Any) -> np.ndarray:
+    """The allowed action of largest value per row: ``values (N, K)`` (numpy or torch),
+    ``mask (N, K)`` bool (every row needs an allowed action: :meth:`DiscreteActions.masks`
+    guarantees it)."""
+    v = values.detach().cpu().numpy() if hasattr(values, "detach") else np.asarray(values)
+    m = np.asarray(mask, dtype=bool)
+    if v.shape != m.shape:
+        raise ValueError(f"mask: expected shape {v.shape}, got {m.shape}")
+    if not m.any(axis=1).all():
+        raise ValueError("mask: every row needs at least one allowed action")
+    return np.where(m, v, -np.inf).argmax(axis=1)
+
+
+def masked_uniform(mask: Any, rng: np.random.Generator) -> np.ndarray:
+    """A uniformly drawn allowed action per row of ``mask (N, K)`` (epsilon-greedy exploration)."""
+    m = np.asarray(mask, dtype=bool)
+    if not m.any(axis=1).all():
+        raise ValueError("mask: every row needs at least one allowed action")
+    u = rng.random(m.shape)
+    return np.where(m, u, -1.0).argmax(axis=1)
