@@ -253,10 +253,6 @@ class CDHSSRL(Agent):
             self._venv = self._make_train_env()
         return self._venv
 
-    def _env_kwargs(self) -> dict[str, Any]:
-        c = self.config
-        return {"task": c.task, "dynamics": c.dynamics, **c.env}
-
     def _make_train_env(self) -> Any:
         hp = self.hp
         return make_train_vec(self.config, self.n, threads=hp.env_threads, train_max_steps=hp.train_max_steps,
