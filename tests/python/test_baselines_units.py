@@ -233,3 +233,34 @@ def test_subgoal_selection_picks_the_argmax_value():
     rng = np.random.default_rng(0)
     picks = np.array([select_subgoal(v, 1.0, rng) for _ in range(200)])
     assert set(picks[:, 0].tolist()) == {0, 1, 2}  # epsilon 1: uniform
+
+
+# ---------------------------------------------------------------------- n-step writer
+def test_nstep_writer_folds_rewards_and_carries_extras_and_next_extras():
+    from cdhssrl.agents.collection import NStepWriter
+    from cdhssrl.rl import ReplayBuffer
+
+    buf = ReplayBuffer(100, 1, 1, extras={"g": 1, "next_g": 1}, gamma=0.5)
+    w = NStepWriter(buf, 2, 2, 0.5)
+    no = np.zeros(2, dtype=bool)
+    for t in range(3):
+        obs = np.array([[t], [10 + t]], dtype=np.float32)
+        done = np.array([False, t == 1])
+        w.add(obs, obs, np.array([1.0, 2.0]) * (t + 1), obs + 1, no, done,
+              {"g": np.array([[t], [10 + t]], dtype=np.float32)},
+              {"next_g": np.array([[100 + t], [200 + t]], dtype=np.float32)})
+    n = len(buf)
+    o, r, d = buf.obs[:n, 0], buf.rewards[:n], buf.discounts[:n]
+    # member 0: (obs 0: r 1 + 0.5 * 2, disc 0.25, next_g from step 1), (obs 1: 2 + 0.5 * 3, from step 2)
+    i0 = np.flatnonzero(o == 0)[0]
+    assert np.isclose(r[i0], 2.0) and np.isclose(d[i0], 0.25) and buf.extras["next_g"][i0, 0] == 101
+    assert buf.extras["g"][i0, 0] == 0
+    i1 = np.flatnonzero(o == 1)[0]
+    assert np.isclose(r[i1], 3.5) and buf.extras["next_g"][i1, 0] == 102
+    # member 1 ended at step 1: obs 10 folded over two steps, obs 11 alone (discount 0.5)
+    j0, j1 = np.flatnonzero(o == 10)[0], np.flatnonzero(o == 11)[0]
+    assert np.isclose(r[j0], 2.0 + 0.5 * 4.0) and np.isclose(d[j0], 0.25)
+    assert np.isclose(r[j1], 4.0) and np.isclose(d[j1], 0.5) and buf.extras["next_g"][j1, 0] == 201
+    assert buf.terminated[:n].sum() == 0  # done without terminated: no termination stored
+    with pytest.raises(ValueError, match="n_step"):
+        NStepWriter(buf, 2, 0, 0.5)

@@ -134,18 +134,24 @@ class RowSource:
         ``venv.unwrapped.envs``). Unused rows are ``(0, 0) a <= 1``."""
         from ..safety import ConstraintBuilder
 
+        from .. import _core
+
         n, m = len(envs), self.max_rows
         while len(self._builders) < n:
             self._builders.append(ConstraintBuilder(self.builder.params))
         A = np.zeros((n, m, 2))
         b = np.ones((n, m))
         kind = np.zeros((n, m), dtype=np.uint8)
-        count = np.zeros(n, dtype=np.int64)
-        for i, env in enumerate(envs):
-            count[i] = self._builders[i].rows_into(env, A[i], b[i], kind[i])
-            A[i, count[i]:] = 0.0
-            b[i, count[i]:] = 1.0
-        return A, b, kind, count
+        count = np.zeros(n, dtype=np.int32)
+        cores = [getattr(getattr(e, "unwrapped", e), "_core", None) for e in envs]
+        if any(c is None for c in cores):
+            raise RuntimeError("envs: call reset() before building safety rows")
+        natives = [self._builders[i].native(c) for i, c in enumerate(cores)]
+        _core.safety.build_many(natives, cores, A, b, kind, count)  # one native call, GIL released
+        unused = np.arange(m)[None, :] >= count[:, None]
+        A[unused] = 0.0
+        b[unused] = 1.0
+        return A, b, kind, count.astype(np.int64)
 
     @staticmethod
     def nearest(A: np.ndarray, b: np.ndarray, kind: np.ndarray, count: np.ndarray, k: int
