@@ -105,6 +105,22 @@ def test_flat_collection_masks_the_pairs_the_rows_forbid():
         m.predict(obs, {})
 
 
+def test_optional_safety_projection_executes_the_projected_commands():
+    from cdhssrl.safety import SafetyProjection, SafetyProjectionVec
+
+    _, m = build("test_discrete_only", env={"max_steps": 60}, action_adapter="discrete", num_envs=2,
+                 safety_projection=True)
+    assert isinstance(m.venv, SafetyProjectionVec) and m.venv.enabled
+    for _ in range(3):
+        m.train_step()
+    step = m.steps_seen[-1]
+    assert np.array_equal(step.a_exec, step.infos["safety_a_safe"].astype(np.float32))
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    assert isinstance(env.env, SafetyProjection)  # the projection inside, the mask wrapper outside
+    _, plain = build("test_discrete_only", action_adapter="discrete", num_envs=2)
+    assert not isinstance(plain.venv, SafetyProjectionVec)
+
+
 def test_hea_ppo_plans_per_episode_and_updates_the_hyper_heuristic():
     _, m = build("hea_ppo", env={"max_steps": 30}, random_start=0.0)
     before = [p.detach().clone() for p in m.hh_actor.parameters()]
