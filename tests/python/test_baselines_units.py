@@ -264,3 +264,30 @@ def test_nstep_writer_folds_rewards_and_carries_extras_and_next_extras():
     assert buf.terminated[:n].sum() == 0  # done without terminated: no termination stored
     with pytest.raises(ValueError, match="n_step"):
         NStepWriter(buf, 2, 0, 0.5)
+
+
+def test_densify_and_the_tracker_smooths_a_given_path_away_from_obstacles():
+    from cdhssrl.agents.paths import PathTracker, densify
+
+    d = densify(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]]), 0.5)
+    assert np.allclose(d[[0, 2, -1]], [[0, 0], [1, 0], [1, 2]]) and len(d) == 7
+    assert np.hypot(*np.diff(d, axis=0).T).max() <= 0.5 + 1e-12
+    import gymnasium as gym
+
+    import cdhssrl.envs  # noqa: F401
+
+    env = gym.make("cdhssrl/WaterNav-v0", dynamics="planar")
+    env.reset(seed=0, options={"episode": 9})
+    tr = PathTracker()
+    tr.reset(env)
+    base = env.unwrapped
+    x, y, _ = base.robot_pose
+    raw = np.array([[x, y], base.spec_.goal])
+    tr.set_path(raw)
+    dense = densify(raw, tr._res)
+    assert np.allclose(tr._plan[0], raw[0]) and np.allclose(tr._plan[-1], raw[1])
+    # the smoother only moves a vertex where its clearance grows (or stays at the target)
+    target = tr.params.path_clearance
+    assert tr._clearance(dense).min() < target and not np.allclose(tr._plan, dense)  # this line grazes an obstacle
+    assert np.all(tr._clearance(tr._plan) >= np.minimum(tr._clearance(dense), target) - 1e-9)
+    env.close()

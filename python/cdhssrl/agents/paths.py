@@ -19,7 +19,8 @@ segment is sampled every ``sample_spacing`` metres and per path it returns
 :class:`PathTracker` is the shared tracking controller
 (:class:`~cdhssrl.controllers.ReferenceController`: regulated pure pursuit, speed
 schedule, footprint window, vessel avoidance, the environment's mode switch) following a
-given path instead of the environment's plan.
+given path instead of the environment's plan: densified to one point per cell and passed
+through the reference's clearance smoother, as the reference does with its own plan.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 
 from ..controllers import ReferenceController
 
-__all__ = ["OPERATORS", "PathProblem", "PathTracker", "apply_operator", "crowding_distance",
+__all__ = ["OPERATORS", "PathProblem", "PathTracker", "apply_operator", "crowding_distance", "densify",
            "initial_population", "knee_point", "nondominated_ranks", "tournament"]
 
 #: Seconds per metre at the nominal speed of each domain (water, transition, land).
@@ -334,10 +335,24 @@ class PathTracker(ReferenceController):
             return super()._sync_plan()  # until a path is given: the environment's plan
         if self._plan_src is self._path:
             return
-        plan = self._path
+        plan = densify(self._path, self._res)
+        if len(plan) > 2 and len(self._obs_xy):
+            plan = self._smooth(plan)  # the reference's clearance smoother, as on its own plans
         self._plan = plan
         seg = np.hypot(*np.diff(plan, axis=0).T)
         self._cum = np.concatenate([[0.0], np.cumsum(seg)])
         self._s = 0.0
-        self._plan_src = plan
+        self._plan_src = self._path
         self._plan_clear = self._clearance(self._plan)
+
+
+def densify(path: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline ``path (K, 2)`` with points at most ``spacing`` apart along every
+    segment (the original vertices kept)."""
+    p = np.asarray(path, dtype=np.float64)
+    out = [p[:1]]
+    for a, b in zip(p[:-1], p[1:]):
+        k = max(int(np.ceil(np.hypot(*(b - a)) / spacing)), 1)
+        t = np.arange(1, k + 1)[:, None] / k
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
