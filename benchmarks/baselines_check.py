@@ -44,11 +44,11 @@ def _summary(logs: list[Any]) -> dict[str, float]:
             "return": float(np.mean([float(np.sum(log.rewards)) for log in logs]))}
 
 
-def _eval(controller: Any, benchmark: str, episodes: int, dynamics: str) -> dict[str, float]:
+def _eval(controller: Any, benchmark: str, episodes: int, dynamics: str, stall: int | None) -> dict[str, float]:
     from cdhssrl.evaluation import evaluate
 
     return _summary(evaluate(controller, benchmark, split="test", episodes=episodes, dynamics=dynamics,
-                             mode_control="auto"))
+                             mode_control="auto", stall_steps=stall))
 
 
 def _method(method: str, benchmark: str, seed: int, args: argparse.Namespace) -> dict[str, float]:
@@ -66,7 +66,8 @@ def _method(method: str, benchmark: str, seed: int, args: argparse.Namespace) ->
         res = train(cfg, progress=False)
         wall = time.perf_counter() - t
         agent = load_agent(res.last_checkpoint)
-        logs = evaluate(agent, benchmark, split="test", episodes=args.episodes, dynamics=args.dynamics)
+        logs = evaluate(agent, benchmark, split="test", episodes=args.episodes, dynamics=args.dynamics,
+                        stall_steps=args.stall_steps)
         out = _summary(logs)
         out["train_s"] = wall
         out["steps"] = int(res.steps)
@@ -84,6 +85,8 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=20, help="test episodes per evaluation (default 20)")
     ap.add_argument("--dynamics", default="planar", choices=("ode", "planar"))
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--stall-steps", type=int, default=None,
+                    help="stop a test episode (a failure) after this many steps without progress (default: never)")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
     args = ap.parse_args()
     if args.episodes < 1 or (args.steps is not None and args.steps < 1):
@@ -92,8 +95,8 @@ def main() -> None:
 
     rows: list[dict[str, Any]] = []
     for bench in args.benchmarks:
-        ref = {"random": _eval(lambda: RandomPolicy(seed=0), bench, args.episodes, args.dynamics),
-               "stand_still": _eval(StandStill, bench, args.episodes, args.dynamics)}
+        ref = {"random": _eval(lambda: RandomPolicy(seed=0), bench, args.episodes, args.dynamics, args.stall_steps),
+               "stand_still": _eval(StandStill, bench, args.episodes, args.dynamics, args.stall_steps)}
         for name, r in ref.items():
             rows.append({"benchmark": bench, "method": name, "seeds": [r], **r})
             print(f"{bench:>12} {name:>12}: SR {r['SR']:.2f} CR {r['CR']:.2f} return {r['return']:.1f}", flush=True)
