@@ -1,6 +1,7 @@
 """Training throughput: our agents against Stable-Baselines3's SAC, same env, same steps, one run.
 
-For each of our methods (default: cdhssrl and a2_flat at the quick preset) the agent is
+For each of our methods (default: cdhssrl and a2_flat at the quick preset; any trainable
+registered method, e.g. the baselines ``hea_ppo barriernet ph_drl``) the agent is
 built from the preset and ``learn(steps)`` is timed, updates included (``learning_starts``
 is lowered to ``--learning-starts`` for every contender so that most of the run updates).
 Stable-Baselines3's SAC runs on the same benchmark for the same number of env steps twice:
@@ -35,15 +36,19 @@ def _ours(method: str, steps: int, learning_starts: int, dynamics: str, seed: in
     from cdhssrl.agents import get_agent
     from cdhssrl.training import load_config, make_env_factory
 
+    fields = get_agent(method).config_cls.field_names()
+    agent_kw = {"learning_starts": learning_starts} if "learning_starts" in fields else {}
     cfg = load_config(None, method=method, preset="quick", benchmark="crossdomain", dynamics=dynamics, seed=seed,
-                      device=device, agent={"learning_starts": learning_starts}, out_dir="/tmp/bench_training")
+                      device=device, agent=agent_kw, out_dir="/tmp/bench_training")
     agent = get_agent(method)(cfg, make_env_factory(cfg), torch.device(device))
     agent.train_step()  # build and reset the environments outside the timed part
     s0 = agent.env_steps
     t = time.perf_counter()
     agent.learn(s0 + steps)
     wall = time.perf_counter() - t
-    out = {"steps": agent.env_steps - s0, "wall_s": wall, "updates": int(agent.sac.n_updates),
+    sac = getattr(agent, "sac", None)  # the evolutionary planners count PPO updates of their hyper-heuristic
+    updates = int(sac.n_updates) if sac is not None else int(getattr(agent, "hh_updates", 0))
+    out = {"steps": agent.env_steps - s0, "wall_s": wall, "updates": updates,
            "num_envs": int(agent.hp.num_envs)}
     agent.close()
     return out
