@@ -24,6 +24,11 @@ SMALL = {
     "imtcmo": {"population": 8, "generations": 6},
     "barriernet": {"learning_starts": 20},
     "ph_drl": {"learning_starts": 20, "hl_batch": 4, "subgoal_every": 10},
+    "ddqn": {"learning_starts": 20},
+    "rlca": {"learning_starts": 20},
+    "apf_d3qnper": {"learning_starts": 20, "history": 4},
+    "apf_dqn": {"learning_starts": 20},
+    "mp_dql": {"learning_starts": 20, "batch_size": 16},
 }
 
 

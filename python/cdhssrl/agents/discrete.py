@@ -179,15 +179,20 @@ class RowSource:
 
 class ActionMaskInfo(gym.Wrapper):
     """Adds ``info["action_mask"]`` ``(K,)`` bool (the pairs allowed at the state the info
-    describes) after every ``reset`` and ``step`` (module docstring)."""
+    describes) after every ``reset`` and ``step`` (module docstring). ``mask_fn(A, b, kind,
+    count) -> (1, K)``: the mask from the rows (default ``actions.masks`` of every row)."""
 
-    def __init__(self, env: gym.Env, actions: DiscreteActions, rows: RowSource | None = None) -> None:
+    def __init__(self, env: gym.Env, actions: DiscreteActions, rows: RowSource | None = None,
+                 mask_fn: Any = None) -> None:
         super().__init__(env)
         self.actions = actions
         self.source = rows if rows is not None else RowSource()
+        self.mask_fn = mask_fn
 
     def _mask(self) -> np.ndarray:
-        A, b, _, count = self.source.rows([self.env.unwrapped])
+        A, b, kind, count = self.source.rows([self.env.unwrapped])
+        if self.mask_fn is not None:
+            return np.asarray(self.mask_fn(A, b, kind, count), dtype=bool)[0]
         return self.actions.masks(A, b, count)[0]
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:

@@ -176,9 +176,15 @@ class FlatAgent(Agent):
     def _add_masks(self, infos: dict[str, Any]) -> dict[str, Any]:
         self._rows = None
         if self.actions is not None:
-            A, b, _, count = self.current_rows()
-            infos["action_mask"] = self.actions.masks(A, b, count)
+            infos["action_mask"] = self.action_masks(*self.current_rows())
         return infos
+
+    def action_masks(self, A: np.ndarray, b: np.ndarray, kind: np.ndarray, count: np.ndarray) -> np.ndarray:
+        """``(N, K)`` allowed pairs from the rows of the states (default: every row forbids;
+        a method may override it, e.g. to mask by some row kinds only). Training and
+        :meth:`wrap_env`'s ``ActionMaskInfo`` both call it."""
+        assert self.actions is not None
+        return self.actions.masks(A, b, count)
 
     def wrap_env(self, env: Any) -> Any:
         """Evaluation: the projection (``safety_projection``) and the masks (the adapter)."""
@@ -187,7 +193,7 @@ class FlatAgent(Agent):
 
             env = SafetyProjection(env, lambda_safe=self.hp.lambda_safe)
         if self.actions is not None:
-            env = ActionMaskInfo(env, self.actions)
+            env = ActionMaskInfo(env, self.actions, mask_fn=self.action_masks)
         return env
 
     def to_command(self, action: Any) -> np.ndarray:
