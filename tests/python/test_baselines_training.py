@@ -29,6 +29,8 @@ SMALL = {
     "apf_d3qnper": {"learning_starts": 20, "history": 4},
     "apf_dqn": {"learning_starts": 20},
     "mp_dql": {"learning_starts": 20, "batch_size": 16},
+    "morl": {"learning_starts": 20},
+    "i_ddpg": {"learning_starts": 20},
 }
 
 

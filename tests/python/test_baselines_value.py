@@ -231,3 +231,80 @@ def test_mp_dql_holds_a_primitive_k_steps_with_the_smdp_discount():
         cmds.append(a)
         o, _, _, _, info = env.step(a)
     assert all(np.allclose(c, cmds[0]) for c in cmds[:4]) and all(np.allclose(c, cmds[4]) for c in cmds[4:])
+
+
+# ---------------------------------------------------------------------- MORL
+def test_morl_gate_weights_sum_to_one_and_only_the_gate_learns_from_the_combination():
+    from cdhssrl.agents.morl import gate_weights
+
+    m = build("morl", env={"max_steps": 40})
+    x = torch.randn(32, m.in_dim)
+    w = gate_weights(m.gate, x)
+    assert w.shape == (32, 2) and torch.allclose(w.sum(1), torch.ones(32)) and bool((w > 0).all())
+    q, w2 = m.combined_q(x)
+    want = w2[:, :1] * m.avoid.q(x) + w2[:, 1:] * m.learner.q(x)
+    assert torch.allclose(q, want.detach(), atol=1e-6)
+    for _ in range(25):
+        m.train_step()
+    assert m.learner.n_updates > 0 and m.avoid.n_updates == m.learner.n_updates
+    gate0 = [p.detach().clone() for p in m.gate.parameters()]
+    qa0 = [p.detach().clone() for p in m.avoid.q.parameters()]
+    qg0 = [p.detach().clone() for p in m.learner.q.parameters()]
+    assert np.isfinite(m.update_gate())
+    assert any(not torch.equal(a, b) for a, b in zip(gate0, m.gate.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(qa0, m.avoid.q.parameters()))  # sub-networks held fixed
+    assert all(torch.equal(a, b) for a, b in zip(qg0, m.learner.q.parameters()))
+    # greedy acting is the masked argmax of the combination
+    xs = m._win.reshape(m.n, -1)
+    mask = np.ones((m.n, m.K), dtype=bool)
+    mask[:, 0] = False
+    with torch.no_grad():
+        qc, _ = m.combined_q(torch.as_tensor(xs))
+    assert np.array_equal(m.greedy(xs, mask, m._obs), np.where(mask, qc.numpy(), -np.inf).argmax(1))
+
+
+def test_morl_avoidance_reward():
+    m = build("morl")
+    m._reset()
+    from cdhssrl.agents.collection import StepBatch
+
+    nxt = m._obs.copy()
+    nxt[:, m.lidar] = 1.0  # nothing within range
+    nxt[1, m.lidar.start] = 0.5 / m.lidar_range  # a return 0.5 m away
+    z = np.zeros(m.n, dtype=bool)
+    infos = {"collision": np.array([True, False]), "grounding": np.array([False, False])}
+    step = StepBatch(m._obs, np.zeros(m.n, np.int64), np.zeros((m.n, 2), np.float32), np.zeros(m.n), z, z, nxt,
+                     nxt, infos)
+    r = m.avoid_reward(step)
+    assert r[0] == pytest.approx(-m.hp.avoid_penalty)
+    assert r[1] == pytest.approx(-m.hp.avoid_coef * (1.0 - 0.5 / m.hp.avoid_radius))
+
+
+# ---------------------------------------------------------------------- I-DDPG
+def test_i_ddpg_action_change_penalty_and_its_gradient():
+    from cdhssrl.rl.buffers import ReplayBatch
+    from cdhssrl.rl.ddpg import action_change_penalty
+
+    with pytest.raises(ValueError, match="i_ddpg: cannot use a discrete action set"):
+        build("i_ddpg", action_adapter="discrete")
+    pen = action_change_penalty(0.3)
+    a = torch.tensor([[0.5, -0.2], [0.0, 0.9]], requires_grad=True)
+    prev = torch.tensor([[0.1, 0.1], [0.0, 1.0]])
+    z = torch.zeros(2)
+    batch = ReplayBatch(z, z, z, z, z, z, z, z, extras={"prev_action": prev})
+    p = pen(a, batch)
+    assert torch.allclose(p, 0.3 * ((a - prev) ** 2).sum(1))
+    p.sum().backward()
+    assert torch.allclose(a.grad, 2 * 0.3 * (a.detach() - prev))
+    # the agent stores the previous executed command with each transition (zero at a start)
+    m = build("i_ddpg", n_step=1, env={"max_steps": 200})
+    execs = []
+    orig = m.observe
+    m.observe = lambda step: execs.append(step.a_exec.copy()) or orig(step)
+    for _ in range(15):
+        m.train_step()
+    n = len(m.buffer)
+    prev_stored = m.buffer.extras["prev_action"][:n].reshape(-1, m.n, 2)
+    assert np.allclose(prev_stored[0], 0.0)
+    assert np.allclose(prev_stored[1:], np.stack(execs[:-1]))
+    assert m.ddpg.n_updates > 0 and m.ddpg.penalty is not None and m.ddpg.n_critics == 1

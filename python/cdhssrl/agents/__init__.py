@@ -19,7 +19,8 @@
   NSGA-II selection, the path tracker; the plan-then-track base.
 - Baselines (docs/baselines.md): :mod:`.hea_ppo` (``hea_ppo``), :mod:`.imtcmo`
   (``imtcmo``), :mod:`.barriernet` (``barriernet``), :mod:`.ph_drl` (``ph_drl``),
-  :mod:`.value_based` (``ddqn``, ``rlca``, ``apf_d3qnper``, ``apf_dqn``, ``mp_dql``).
+  :mod:`.value_based` (``ddqn``, ``rlca``, ``apf_d3qnper``, ``apf_dqn``, ``mp_dql``),
+  :mod:`.morl` (``morl``), :mod:`.i_ddpg` (``i_ddpg``).
 
 See docs/agents.md.
 """
@@ -41,12 +42,15 @@ from .barriernet import BarrierNet, BarrierNetConfig
 from .ph_drl import PHDRL, PHDRLConfig
 from .value_based import (APFD3QNPER, APFDQN, DDQN, MPDQL, RLCA, APFD3QNPERConfig, APFDQNConfig, DDQNConfig,
                           MPDQLConfig, RLCAConfig)
+from .morl import MORL, MORLConfig
+from .i_ddpg import IDDPG, IDDPGConfig
 
 #: The baselines of issue #11 registered so far (docs/baselines.md).
-BASELINES = ("hea_ppo", "imtcmo", "barriernet", "ph_drl", "ddqn", "rlca", "apf_d3qnper", "apf_dqn", "mp_dql")
+BASELINES = ("hea_ppo", "imtcmo", "barriernet", "ph_drl", "ddqn", "rlca", "apf_d3qnper", "apf_dqn", "mp_dql", "morl",
+             "i_ddpg")
 
 __all__ = ["ABLATIONS", "ActionMaskInfo", "Agent", "APFD3QNPER", "APFD3QNPERConfig", "APFDQN", "APFDQNConfig",
-           "DDQN", "DDQNConfig", "MPDQL", "MPDQLConfig", "RLCA", "RLCAConfig", "AgentConfig", "available_agents", "BarrierNet",
+           "DDQN", "DDQNConfig", "IDDPG", "IDDPGConfig", "MORL", "MORLConfig", "MPDQL", "MPDQLConfig", "RLCA", "RLCAConfig", "AgentConfig", "available_agents", "BarrierNet",
            "BarrierNetConfig", "BASELINES", "capture_rng", "CDHSSRL", "CDHSSRLConfig", "DiscreteActions",
            "EnvFactory", "EpisodeTracker", "FlatAgent", "FlatConfig", "get_agent", "HEAPPO", "HEAPPOConfig",
            "HSSP", "IMTCMO", "IMTCMOConfig", "LAND", "make_train_vec", "METHOD_CLASSES", "N_OPTIONS",
