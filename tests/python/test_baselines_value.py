@@ -139,7 +139,8 @@ def test_apf_shaping_is_potential_based_and_telescopes():
     rng = np.random.default_rng(1)
     f, gamma = _field(), 0.97
     T = 12
-    traj = np.concatenate([_obs(rng.uniform(0.3, 8.0, 8), rng.uniform(0, 40), rng.uniform(-3, 3)) for _ in range(T + 1)])
+    traj = np.concatenate([_obs(rng.uniform(0.3, 8.0, 8), rng.uniform(0, 40), rng.uniform(-3, 3))
+                           for _ in range(T + 1)])
     phi = f.potential(traj)
     for terminal in (False, True):
         term = np.zeros(T, dtype=bool)
