@@ -25,7 +25,7 @@ LABEL = "smoke preset: values are not results"
 #: The tables and figures of the paper (issue #12), written out here rather than taken from the code.
 TABLES = [f"table{k}" for k in range(1, 8)]
 FIGURES = [f"figure{k}" for k in range(5, 11)]
-#: Table 1's baselines of issue #11, not implemented yet.
+#: Table 1's baselines of issue #11 (the issue's names); those not registered yet are pending.
 BASELINES = ["ippo", "ddqn", "hea_ppo", "imtcmo", "apf_dqn", "i_ddpg", "morl", "rlca", "apf_d3qnper", "clppo_gic",
              "barriernet", "ph_drl", "mp_dql"]
 
@@ -116,10 +116,13 @@ def test_smoke_reproduce_writes_every_table_and_figure_labelled(smoke) -> None:
         assert LABEL in _pdf_subject(pdf.read_bytes()), name
     # pending baselines: 'pending' cells, the table complete without them
     t1 = list(csv.DictReader((rep / "table1.csv").read_text().splitlines()))
+    from cdhssrl.agents import available_agents
+
+    missing = {m for m in BASELINES if m not in available_agents()}
     pend = {r["method"] for r in t1 if r["status"] == "pending"}
-    assert pend == set(BASELINES)
+    assert pend == missing
     assert all(r["SR_mean"] == "" for r in t1 if r["status"] == "pending")
-    assert {r["method"] for r in t1 if r["status"] == "ok"} == {"cdhssrl", "reference"}
+    assert {r["method"] for r in t1 if r["status"] == "ok"} == {"cdhssrl", "reference"} | (set(BASELINES) - missing)
     index = (rep / "index.md").read_text()
     assert LABEL in index
     line = next(ln for ln in index.splitlines() if ln.startswith("| table1 |"))
