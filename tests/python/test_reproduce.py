@@ -173,6 +173,17 @@ def _quick_trainings_by_hand() -> int:
     return 3 * (4 + 1 + 4) + 1 * (4 + 4 + 4 + 3)
 
 
+#: Methods that train for zero steps (evaluated only): the reference controller and IMTCMO
+#: (evolution at evaluation time, docs/baselines.md).
+UNTRAINED = {"reference", "imtcmo"}
+
+
+def _registered_baselines() -> list[str]:
+    from cdhssrl.agents import available_agents
+
+    return [m for m in BASELINES if m in available_agents()]
+
+
 def test_quick_dry_run_lists_every_run_and_an_eta(tmp_path, capsys) -> None:
     q = yaml.safe_load(Path(__file__).resolve().parents[2].joinpath(
         "python/cdhssrl/configs/presets/quick.yaml").read_text())
@@ -180,10 +191,13 @@ def test_quick_dry_run_lists_every_run_and_an_eta(tmp_path, capsys) -> None:
     assert q["agent"]["termination_threshold"] == 0.5
     ests = estimate("quick", out=tmp_path, code_version="vQ")
     trained = [e for e in ests if e.trained]
-    assert len(trained) == _quick_trainings_by_hand()
-    # untrained: the reference controller on Table 1's four benchmarks, 3 seeds
-    assert sorted((e.plan.config["benchmark"], e.plan.seed) for e in ests if not e.trained) == \
-        sorted((b, s) for b in ("crossdomain", "water", "dynamic_water", "land") for s in (0, 1, 2))
+    # plus Table 1's registered baselines that train, on its four benchmarks, 3 seeds
+    base = _registered_baselines()
+    assert len(trained) == _quick_trainings_by_hand() + 4 * 3 * len(set(base) - UNTRAINED)
+    # untrained: the reference controller (and untrained baselines) on Table 1's four benchmarks, 3 seeds
+    untrained = ["reference", *sorted(set(base) & UNTRAINED)]
+    assert sorted((e.plan.config["method"], e.plan.config["benchmark"], e.plan.seed) for e in ests if not e.trained) == \
+        sorted((m, b, s) for m in untrained for b in ("crossdomain", "water", "dynamic_water", "land") for s in (0, 1, 2))
     assert all(e.state == "todo" and e.train_steps == 600_000 for e in trained)
     # the estimate of a training: overhead + 600k steps at the documented rate + its episodes
     r = RATES["quick"]
