@@ -41,7 +41,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-__all__ = ["Agent", "AgentConfig", "EnvFactory", "EpisodeTracker", "capture_rng", "restore_rng"]
+__all__ = ["Agent", "AgentConfig", "EnvFactory", "EpisodeTracker", "capture_rng", "restore_rng", "to_device"]
 
 #: ``env_factory(split="train", **kwargs) -> NavigationEnv``: the run's benchmark, task,
 #: dynamics and ``config.env`` arguments, with ``kwargs`` on top (e.g. ``episodes=``).
@@ -301,3 +301,15 @@ def restore_rng(state: Mapping[str, Any], generators: Mapping[str, np.random.Gen
         g.bit_generator.state = json.loads(state["numpy"][k])
     if "cuda" in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def to_device(state: Any, device: torch.device) -> Any:
+    """Tensors of a (nested) state moved to ``device`` (uint8 tensors, e.g. generator
+    states, stay where they are)."""
+    if isinstance(state, torch.Tensor):
+        return state if state.device == device or state.dtype == torch.uint8 else state.to(device)
+    if isinstance(state, dict):
+        return {k: to_device(v, device) for k, v in state.items()}
+    if isinstance(state, list):
+        return [to_device(v, device) for v in state]
+    return state

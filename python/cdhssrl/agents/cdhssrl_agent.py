@@ -52,7 +52,7 @@ import torch
 
 from ..rl import ReplayBuffer, SACLearner, make_generator
 from .collection import NStepWriter, make_train_vec, real_next_obs
-from .base import Agent, AgentConfig, EpisodeTracker, capture_rng, in_range, positive, restore_rng
+from .base import Agent, AgentConfig, EpisodeTracker, capture_rng, in_range, positive, restore_rng, to_device
 from .hssp import HSSP, OptionTransition
 from .options import N_OPTIONS, OPTION_NAMES, TRANSITION, OptionTracker, check_threshold, exclude_option
 from .registry import register_agent
@@ -599,9 +599,9 @@ class CDHSSRL(Agent):
         if state.get("ablation") != self.ablation:
             raise ValueError(f"checkpoint: holds {state.get('ablation')!r}, this method is {self.ablation!r}")
         dev = self.sac.device
-        self.sac.load_state_dict(_to_device(state["sac"], dev))
+        self.sac.load_state_dict(to_device(state["sac"], dev))
         if self.hssp is not None:
-            self.hssp.load_state_dict(_to_device(state["hssp"], dev))
+            self.hssp.load_state_dict(to_device(state["hssp"], dev))
         self.tracker.load_state_dict(state["tracker"])
         restore_rng(state["rng"], self._generators())
         self._steps = int(state["env_steps"])
@@ -612,16 +612,6 @@ class CDHSSRL(Agent):
     def close(self) -> None:
         if self._venv is not None:
             self._venv.close()
-
-
-def _to_device(state: Any, device: torch.device) -> Any:
-    if isinstance(state, torch.Tensor):
-        return state if state.device == device or state.dtype == torch.uint8 else state.to(device)
-    if isinstance(state, dict):
-        return {k: _to_device(v, device) for k, v in state.items()}
-    if isinstance(state, list):
-        return [_to_device(v, device) for v in state]
-    return state
 
 
 def _make(name: str) -> type[CDHSSRL]:

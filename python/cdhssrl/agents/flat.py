@@ -42,7 +42,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from .base import Agent, AgentConfig, EpisodeTracker, capture_rng, in_range, positive, restore_rng
+from .base import Agent, AgentConfig, EpisodeTracker, capture_rng, in_range, positive, restore_rng, to_device
 from .collection import StepBatch, field, make_train_vec, real_next_obs
 from .discrete import ActionMaskInfo, DiscreteActions, RowSource, check_action_kind
 
@@ -91,15 +91,6 @@ class FlatConfig(AgentConfig):
             raise ValueError(f"{w}.action_adapter: expected 'none' or 'discrete', got {self.action_adapter!r}")
 
 
-def to_device(state: Any, device: torch.device) -> Any:
-    """Tensors of a (nested) state moved to ``device``."""
-    if isinstance(state, torch.Tensor):
-        return state if state.device == device or state.dtype == torch.uint8 else state.to(device)
-    if isinstance(state, dict):
-        return {k: to_device(v, device) for k, v in state.items()}
-    if isinstance(state, list):
-        return [to_device(v, device) for v in state]
-    return state
 
 
 class FlatAgent(Agent):
