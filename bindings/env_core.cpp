@@ -9,7 +9,7 @@ namespace cdhssrl::bind {
 namespace {
 
 // Columns of BatchEnvCore.step's result array (BATCH_FIELDS names them, in order).
-constexpr int kBatchFields = 20;
+constexpr int kBatchFields = 21;
 
 float* obs_ptr(py::array_t<float, py::array::c_style>& obs, int size, const char* name) {
   if (obs.ndim() != 1 || obs.shape(0) != size)
@@ -76,6 +76,9 @@ void register_env_core(py::module_& m) {
   CDHSSRL_FIELD(current_scale, "current scale (m/s)");
   CDHSSRL_FIELD(noise_std, "Gaussian noise std on sensed features");
   CDHSSRL_FIELD(auto_mode, "rule-based mode switch");
+  CDHSSRL_FIELD(mode_rule, "the rule's basis: 0 = the domain under the robot, 1 = the ground here and ahead");
+  CDHSSRL_FIELD(swim_depth, "water at least this deep counts as swimming water (m, mode_rule 1)");
+  CDHSSRL_FIELD(land_margin, "climb margin land mode keeps under mode_rule 1 (rad)");
   CDHSSRL_FIELD(max_steps, "time limit (steps)");
   CDHSSRL_FIELD(progress_coef, "reward per nominal second (progress_nominal) or per metre of plan progress");
   CDHSSRL_FIELD(progress_nominal, "progress reward in nominal travel time along the plan (else metres)");
@@ -103,7 +106,7 @@ void register_env_core(py::module_& m) {
   CDHSSRL_RO(goal); CDHSSRL_RO(collision); CDHSSRL_RO(grounding); CDHSSRL_RO(rollover);
   CDHSSRL_RO(forbidden); CDHSSRL_RO(violation); CDHSSRL_RO(switched); CDHSSRL_RO(out_of_bounds);
   CDHSSRL_RO(mode); CDHSSRL_RO(target_mode); CDHSSRL_RO(domain); CDHSSRL_RO(energy); CDHSSRL_RO(energy_j);
-  CDHSSRL_RO(progress_time);
+  CDHSSRL_RO(progress_time); CDHSSRL_RO(rule_mode);
   CDHSSRL_RO(distance); CDHSSRL_RO(progress); CDHSSRL_RO(goal_distance); CDHSSRL_RO(action_v);
   CDHSSRL_RO(action_omega);
 #undef CDHSSRL_RO
@@ -147,6 +150,9 @@ void register_env_core(py::module_& m) {
       .def_property_readonly("done", &EnvCore::done)
       .def_property_readonly("ranges", [](const EnvCore& e) { return vec_array(e.ranges()); })
       .def("domain_at", &EnvCore::domain_at, py::arg("x"), py::arg("y"))
+      .def("ground_mode", &EnvCore::ground_mode, py::arg("x"), py::arg("y"),
+           "the mode the ground under a point suits (EnvParams.mode_rule)")
+      .def_property_readonly("rule_mode", &EnvCore::rule_mode, "the rule-based mode at the current state")
       .def_property_readonly("guide_s", [](const EnvCore& e) { return e.guide().s(); })
       .def_property_readonly("guide_remaining", [](const EnvCore& e) { return e.guide().remaining(); })
       .def_property_readonly("cross_track", [](const EnvCore& e) { return e.guide().cross_track(); })
@@ -230,17 +236,18 @@ void register_env_core(py::module_& m) {
                row[12] = r.distance; row[13] = r.progress; row[14] = r.goal_distance; row[15] = r.energy_j;
                row[16] = r.forbidden; row[17] = r.progress_time;
                const EnvCore& e = b.at(i);
-               row[18] = e.guide().next_waypoint(); row[19] = e.plan_version();
+               row[18] = e.guide().next_waypoint(); row[19] = e.plan_version(); row[20] = r.rule_mode;
              }
            }, py::arg("actions"), py::arg("modes"), py::arg("obs"), py::arg("out"),
-           "step all: writes observations (n, obs_size) and per-env results (n, 20): reward, terminated, "
+           "step all: writes observations (n, obs_size) and per-env results (n, 21): reward, terminated, "
            "truncated, termination, violation, collision, grounding, rollover, switched, mode, domain, energy, "
            "distance, progress, goal_distance, energy_j, forbidden, progress_time (the EnvStep fields of the same names), "
-           "next_waypoint, plan_version (the environment's guidance after the step)");
+           "next_waypoint, plan_version (the environment's guidance after the step), rule_mode (the rule's mode "
+           "after the step)");
   m.attr("BATCH_FIELDS") = py::make_tuple("reward", "terminated", "truncated", "termination", "violation",
                                           "collision", "grounding", "rollover", "switched", "mode", "domain",
                                           "energy", "distance", "progress", "goal_distance", "energy_j",
-                                          "forbidden", "progress_time", "next_waypoint", "plan_version");
+                                          "forbidden", "progress_time", "next_waypoint", "plan_version", "rule_mode");
 }
 
 }  // namespace cdhssrl::bind

@@ -35,6 +35,9 @@ void EnvParams::validate() const {
   pos("nominal_speed_transition", nominal_speed_transition);
   pos("nominal_speed_land", nominal_speed_land);
   nonneg("noise_std", noise_std);
+  if (mode_rule < 0 || mode_rule > 1) bad_argument("mode_rule", "must be 0 (domain) or 1 (ground)");
+  pos("swim_depth", swim_depth);
+  if (!(land_margin >= 0.0) || !(land_margin < M_PI / 2)) bad_argument("land_margin", "must lie in [0, pi/2) rad");
   if (max_steps < 1) bad_argument("max_steps", "must be at least 1");
   nonneg("progress_coef", progress_coef);
   nonneg("time_penalty", time_penalty);
@@ -60,6 +63,7 @@ std::vector<std::pair<std::string, int>> EnvCore::obs_layout(const EnvParams& p)
       {"carrots", 6},                  // plan points carrot_near/mid/far ahead, body frame, p / max(|p|, L)
       {"path", 3},                     // signed cross-track / cross_track_scale, cos and sin of heading error
       {"domain_change", 4},            // distance to the next domain change / scale, its domain one-hot
+      {"rule_mode", 3},                // one-hot mode the environment's rule picks (EnvParams::mode_rule)
   };
 }
 
@@ -135,6 +139,45 @@ int EnvCore::domain_at(double x, double y) const {
   return domain_(c.iy, c.ix);
 }
 
+int EnvCore::ground_mode(double x, double y) const {
+  const int dom = domain_at(x, y);
+  if (params_.mode_rule == 0) return dom;
+  const Cell c = model_->clamp_cell(x, y);
+  const Terrain& t = model_->terrain();
+  const double depth = t.depth_at(c.iy, c.ix);
+  if (dom == static_cast<int>(Domain::Water))
+    return depth >= params_.swim_depth ? dom : static_cast<int>(Domain::Transition);
+  if (dom != static_cast<int>(Domain::Land)) return dom;
+  // Dry ground: land mode unless it is near its traction limit here and transition mode
+  // is not (the climbable slope atan(mu eta_k - f_r), docs/architecture.md).
+  const Material& m = material_table()[t.materials()(c.iy, c.ix)];
+  const bool wet = wet_soil(m.fin_gain, m.saturated, depth);
+  const auto& modes = sim_.robot().modes;
+  auto climbable = [&](Mode k) {
+    return std::atan(std::max(0.0, m.friction * modes[static_cast<int>(k)].traction(m.fin_gain, wet) -
+                                        m.rolling_resistance));
+  };
+  const double theta = slope_(c.iy, c.ix);
+  if (theta > climbable(Mode::Land) - params_.land_margin && theta < climbable(Mode::Transition))
+    return static_cast<int>(Domain::Transition);
+  return dom;
+}
+
+int EnvCore::rule_mode() const {
+  const auto& b = sim_.state().body;
+  const int here = ground_mode(b.x, b.y);
+  if (params_.mode_rule == 0) return here;
+  const double c = std::cos(b.yaw), sn = std::sin(b.yaw);
+  const int near = ground_mode(b.x + c * params_.lookahead_near, b.y + sn * params_.lookahead_near);
+  const int water = static_cast<int>(Domain::Water), land = static_cast<int>(Domain::Land);
+  if (here == water) {
+    const int far = ground_mode(b.x + c * params_.lookahead_far, b.y + sn * params_.lookahead_far);
+    return near == water && far == water ? water : static_cast<int>(Domain::Transition);
+  }
+  if (here == land && near != land) return static_cast<int>(Domain::Transition);
+  return here;
+}
+
 double EnvCore::terrain_probe_depth(double x, double y) const { return model_->depth(x, y); }
 
 double EnvCore::terrain_probe_slope(double x, double y) const {
@@ -170,8 +213,8 @@ EnvStep EnvCore::step(double a_v, double a_omega, int mode_request, float* obs) 
   const SimState before = sim_.state();
   int request = mode_request;
   if (params_.auto_mode) {
-    // The rule-based switch: the mode that suits the domain under the robot.
-    request = domain_at(before.body.x, before.body.y);
+    // The rule-based switch (EnvParams::mode_rule) at the state before the step.
+    request = rule_mode();
   }
   const StepInfo& info = sim_.step(v, w, request);
   const SimState s = sim_.state();
@@ -180,6 +223,7 @@ EnvStep EnvCore::step(double a_v, double a_omega, int mode_request, float* obs) 
   out.mode = static_cast<int>(s.mode.mode);
   out.target_mode = static_cast<int>(s.mode.target);
   out.domain = domain_at(s.body.x, s.body.y);
+  out.rule_mode = rule_mode();
   out.energy = v * v + w * w;
   out.energy_j = info.energy;
   out.distance = info.distance;
@@ -331,6 +375,10 @@ void EnvCore::write_obs(float* obs) {
   const auto change = guide_.has_path() ? guide_.next_domain_change(dom) : std::pair<double, int>{gd, -1};
   obs[k++] = static_cast<float>(clip01(change.first / p.domain_change_scale + noise()));
   for (int q = 0; q < 3; ++q) obs[k++] = change.second == q ? 1.0f : 0.0f;
+  // The rule's mode for the ground here and ahead (from the same probes; no noise added:
+  // a class, like the domain one-hot).
+  const int rule = rule_mode();
+  for (int q = 0; q < 3; ++q) obs[k++] = rule == q ? 1.0f : 0.0f;
 }
 
 BatchEnvCore::BatchEnvCore(int threads) : pool_(threads) {}

@@ -113,7 +113,7 @@ def test_warmup_takes_options_from_the_rule():
     _, m = build("cdhssrl", env={"max_steps": 60}, warmup_steps=10_000, hssp_batch=4, hssp_minibatch=4)
     for _ in range(40):
         m.train_step()
-        dom = np.array([e._prev_domain for e in m.venv.unwrapped.envs])  # test-only peek at the true domain
+        dom = np.array([e._core.rule_mode for e in m.venv.unwrapped.envs])  # test-only peek at the env's rule
         free = m.options.hold == 0  # members not running out a deadlock's replacement option
         assert np.array_equal(m._option[free], dom[free])
     assert m.hssp.n_updates == 0  # no PPO on the rule's decisions
@@ -127,7 +127,7 @@ def test_warmup_clone_starts_pi_h_from_the_rule():
     stats = m.train_step()  # the first step after the warm-up clones the rule
     assert m._bc_done and stats["clone_accuracy"] > 0.9
     obs = np.stack([e._obs for e in m.venv.unwrapped.envs])
-    dom = np.array([e._prev_domain for e in m.venv.unwrapped.envs])  # test-only peek at the true domain
+    dom = np.array([e._core.rule_mode for e in m.venv.unwrapped.envs])  # test-only peek at the env's rule
     assert (m.hssp.probs_batch(obs).argmax(1) == dom).mean() >= 0.5
 
 

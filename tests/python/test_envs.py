@@ -189,7 +189,7 @@ def test_obs_layout_adds_up() -> None:
     env = make()
     lay = env.obs_layout
     assert list(lay) == ["lidar", "body_velocity", "attitude", "goal", "waypoints", "domain", "terrain", "mode",
-                         "current", "carrots", "path", "domain_change"]
+                         "current", "carrots", "path", "domain_change", "rule_mode"]
     k = 0
     for s in lay.values():
         assert s.start == k and s.stop > s.start
@@ -394,10 +394,10 @@ def test_agent_mode_switch_takes_reconfiguration_time() -> None:
 
 
 def test_auto_mode_follows_domain() -> None:
-    """mode_control="auto": each step requests the mode of the domain under the robot
-    (before the step), so a switch starts exactly when that differs from the mode being
+    """mode_control="auto", mode_rule 0: each step requests the mode of the domain under the
+    robot (before the step), so a switch starts exactly when that differs from the mode being
     moved to; after the reconfiguration time in one domain the mode is that domain."""
-    steps, info0, _ = run_follower(make(task="multi_transition"), MULTI_EPISODE)
+    steps, info0, _ = run_follower(make(task="multi_transition", mode_rule=0), MULTI_EPISODE)
     target, prev_domain = info0["mode"], info0["domain"]
     assert target == prev_domain
     for *_, info in steps:
@@ -410,6 +410,59 @@ def test_auto_mode_follows_domain() -> None:
         if len(set(doms[t - n - 1:t])) == 1:
             assert modes[t] == doms[t - 1]
     assert sum(s[5]["switched"] for s in steps) >= 4
+
+
+def test_auto_mode_follows_the_rule() -> None:
+    """mode_control="auto", mode_rule 1 (default): each step requests info["rule_mode"] of
+    the step before, the observation's rule_mode one-hot is that mode, and the rule differs
+    from the bare domain somewhere on a multi-transition episode (it looks ahead)."""
+    env = make(task="multi_transition")
+    steps, info0, _ = run_follower(env, MULTI_EPISODE)
+    target, prev_rule = info0["mode"], info0["rule_mode"]
+    differs = 0
+    for _, obs, *_, info in steps:
+        assert info["switched"] == (prev_rule != target)
+        assert np.array_equal(obs[env.obs_layout["rule_mode"]], np.eye(3, dtype=np.float32)[info["rule_mode"]])
+        differs += info["rule_mode"] != info["domain"]
+        target, prev_rule = prev_rule, info["rule_mode"]
+    assert differs > 0
+    assert sum(s[5]["switched"] for s in steps) >= 2  # water -> transition -> land at least
+
+
+def _ground_mode(material: int, slope_deg: float, depth: float) -> int:
+    """The rule's mode at the centre of a uniform plane of a material, slope and water depth
+    (mode_rule 1, probes ahead on the same plane)."""
+    n = 80
+    res = 0.25
+    x = (np.arange(n) + 0.5) * res
+    z = np.tile(math.tan(math.radians(slope_deg)) * (x - x[n // 2]), (n, 1)) - depth
+    terrain = Terrain(z, resolution=res, water_level=0.0, materials=np.full((n, n), material, np.uint8))
+    cm = build_cost_map(terrain)
+    core = _core.envs.EnvCore(terrain, cm.domain, np.zeros_like(cm.lethal), RobotParams(), SimConfig(),
+                              cdhssrl.envs.EnvParams())
+    c = (n // 2 + 0.5) * res
+    return int(core.ground_mode(c, c))
+
+
+@pytest.mark.parametrize("material, slope, depth, mode", [
+    (3, 0.0, 1.0, 0),    # deep water: water mode
+    (1, 0.0, 0.2, 1),    # 0.2 m over wet sand: shallows, below swim_depth 0.3 m: transition
+    (3, 3.0, -1.0, 2),   # dry grass at 3 deg: land mode
+    (2, 3.0, -1.0, 1),   # exposed mud at 3 deg: land climbs 4.0 deg (margin 3), transition 7.7: transition
+    (1, 15.0, -1.0, 1),  # saturated wet sand at 15 deg: land climbs 13.8, transition 29.5: transition
+    (0, 21.5, -1.0, 1),  # dry sand at 21.5 deg: land 23.3 minus the margin, transition 23.1: transition
+    (3, 20.0, -1.0, 2),  # dry grass at 20 deg: transition climbs only 17.9 deg there: land stays
+])
+def test_ground_mode_picks_the_mode_that_climbs(material: int, slope: float, depth: float, mode: int) -> None:
+    """The climbable slopes are docs/architecture.md's material table, atan(mu eta - f_r)."""
+    assert _ground_mode(material, slope, depth) == mode
+
+
+def test_mode_rule_checked() -> None:
+    with pytest.raises(ValueError, match="mode_rule"):
+        make(mode_rule=2)
+    with pytest.raises(ValueError, match="swim_depth"):
+        make(swim_depth=0.0)
 
 
 def test_max_steps_truncation() -> None:

@@ -35,6 +35,15 @@ struct EnvParams {
   double domain_change_scale = 20.0;  ///< distance to the next domain change / this (m), clipped to [0, 1]
   double noise_std = 0.0;        ///< Gaussian noise std on the sensed features (normalised units)
   bool auto_mode = true;         ///< the rule-based mode switch (mode_control="auto")
+  /// The rule's basis (EnvCore::rule_mode): 0 = the domain under the robot (the cost
+  /// map's depth classes); 1 = the ground here and at the two probes ahead: water only
+  /// where it is at least swim_depth deep and nothing shallower lies ahead, transition in
+  /// the shallows, on the shore band and on dry ground steeper than land mode's
+  /// traction-limited climbable slope minus land_margin where transition mode still
+  /// climbs it (mud banks, wet-sand foreshores, steep sand), land otherwise.
+  int mode_rule = 1;
+  double swim_depth = 0.3;       ///< (m) water this deep counts as swimming water for mode_rule 1
+  double land_margin = 0.0524;   ///< (rad, 3 deg) climb margin land mode keeps under mode_rule 1
   int max_steps = 2000;          ///< truncation (time limit) in control steps
   // Reward terms (per step).
   /// Progress term: with progress_nominal, progress_coef per second of nominal travel time
@@ -80,6 +89,7 @@ struct EnvStep {
   int mode = 0;               ///< actuation mode after the step (Mode code)
   int target_mode = 0;        ///< mode being moved to
   int domain = 0;             ///< domain under the robot (Domain code)
+  int rule_mode = 0;          ///< the mode the rule picks at the state after the step (EnvCore::rule_mode)
   double energy = 0.0;        ///< |a|^2 of the executed command
   double energy_j = 0.0;      ///< physical energy this step (J)
   double distance = 0.0;      ///< distance travelled this step (m)
@@ -140,6 +150,14 @@ class EnvCore {
   const std::vector<double>& ranges() const { return ranges_; }
   /// @brief The domain under a point (Domain code), clamped to the grid.
   int domain_at(double x, double y) const;
+  /// @brief The mode the ground under a point suits (EnvParams::mode_rule; 0: its domain).
+  int ground_mode(double x, double y) const;
+  /// @brief The environment's rule-based mode at the current state (what auto_mode
+  /// requests): with mode_rule 1 the ground here and at lookahead_near / lookahead_far
+  /// along the heading (the terrain probes of the observation): water only while the
+  /// ground here and at both probes is swimming water; land while the ground here and at
+  /// the near probe suits land mode; transition otherwise.
+  int rule_mode() const;
 
   /// @brief Episode log since reset: positions (T+1) x 2, domains (T+1), and per step
   /// modes, actions (T x 2), switched, collision, grounding, rollover, violation,

@@ -8,8 +8,8 @@ vector step:
 
 1. options: each member keeps its option ``o`` or (at a termination, :mod:`.options`)
    ``pi_H`` picks one (sampled; the evaluation policy takes the argmax); during the first
-   ``warmup_steps`` env steps the options come from the rule-based switch (the mode that
-   suits ``info["domain"]``) while ``pi_L`` learns every mode (a documented departure from
+   ``warmup_steps`` env steps the options come from the rule-based switch
+   (``info["rule_mode"]``: the mode the ground here and ahead suits) while ``pi_L`` learns every mode (a documented departure from
    Algorithm 1; ``warmup_steps=0`` is the joint-from-the-start version);
    With ``warmup_clone``, at the end of the warm-up ``pi_H`` is fitted to the rule's
    choices on the visited states (cross-entropy) and its value function to the warm-up's
@@ -173,6 +173,13 @@ def _field(infos: Mapping[str, Any], key: str, n: int, default: float = 0.0) -> 
     return np.full(n, default) if v is None else np.asarray(v)
 
 
+def _rule_field(infos: Mapping[str, Any], n: int) -> np.ndarray:
+    """The environment rule's mode (``info["rule_mode"]``; an environment without it: the
+    mode of the domain under the robot, the codes are equal)."""
+    key = "rule_mode" if infos.get("rule_mode") is not None else "domain"
+    return _field(infos, key, n).astype(np.int64)
+
+
 class CDHSSRL(Agent):
     """CD-HSSRL and, through :data:`ABLATIONS`, its ablations (see the module docstring)."""
 
@@ -288,12 +295,10 @@ class CDHSSRL(Agent):
         mode = _field(infos, "mode", n, default=-1).astype(np.int64)
         return (prog < self.hp.deadlock_progress) & (mode == np.asarray(options, dtype=np.int64))
 
-    def _rule_options(self, domain: np.ndarray) -> np.ndarray:
-        return np.asarray(domain, dtype=np.int64)  # the mode codes equal the domain codes
-
-    def _start_options(self, idx: list[int], obs: np.ndarray, domain: np.ndarray,
+    def _start_options(self, idx: list[int], obs: np.ndarray, rule_mode: np.ndarray,
                        prev: list[np.ndarray | None], stalled: Mapping[int, int] | None = None) -> None:
-        """New options for members ``idx`` at ``obs[idx]``; ``stalled``: member -> the
+        """New options for members ``idx`` at ``obs[idx]`` (``rule_mode``: the environment
+        rule's mode per member, the warm-up's options); ``stalled``: member -> the
         option that just deadlocked there, which the new choice excludes (warm-up: the
         transition mode, the one that climbs banks, unless it is the stalled one)."""
         assert self.hssp is not None
@@ -304,7 +309,7 @@ class CDHSSRL(Agent):
         probs = self.hssp.probs_batch(o_b)
         values = self.hssp.values_batch(o_b)
         warm = self._steps < self.hp.warmup_steps
-        rule = self._rule_options(domain[idx]) if warm else None
+        rule = np.asarray(rule_mode, dtype=np.int64)[idx] if warm else None
         for j, i in enumerate(idx):
             bad = stalled.get(i)
             if warm:
@@ -331,7 +336,7 @@ class CDHSSRL(Agent):
             for i in range(self.n):
                 self.options.reset(i, {"domain": dom[i], "waypoint_index": _field(infos, "waypoint_index", self.n)[i],
                                        "plan_version": 0})
-            self._start_options(list(range(self.n)), obs, dom, [None] * self.n)
+            self._start_options(list(range(self.n)), obs, _rule_field(infos, self.n), [None] * self.n)
 
     def _clone_rule(self, epochs: int = 20, batch: int = 512) -> None:
         """End of the warm-up (``warmup_clone``): ``pi_H`` <- the rule by cross-entropy on the
@@ -419,18 +424,18 @@ class CDHSSRL(Agent):
         if self.hssp is not None:
             finals = infos.get("final_info", {})
             dom = np.where(done, _field(finals, "domain", n), _field(infos, "domain", n)).astype(np.int64)
+            rule = np.where(done, _rule_field(finals, n), _rule_field(infos, n)) if finals else _rule_field(infos, n)
             wp = np.where(done, _field(finals, "waypoint_index", n), _field(infos, "waypoint_index", n))
             pv = np.where(done, _field(finals, "plan_version", n), _field(infos, "plan_version", n))
             warm = self._steps < hp.warmup_steps
             if warm and not self._bc_done and len(self._bc_obs) * n < 100_000:
                 self._bc_obs.append(real_next.copy())
-                self._bc_opt.append(self._rule_options(dom))
+                self._bc_opt.append(rule.copy())
             if not warm and not self._bc_done:
                 self._clone_rule()
             probs = None if warm else self.hssp.probs_batch(real_next)
             reasons = self.options.step(dom, wp, pv, probs, self._option, self._stuck(infos, self._option))
-            if warm:  # the rule: an option ends when the domain asks for another mode
-                rule = self._rule_options(dom)
+            if warm:  # the rule: an option ends when the environment's rule asks for another mode
                 held = self.options.hold > 0  # a deadlock's replacement option runs its hold out
                 reasons = [r if r is not None or rule[i] == self._option[i] or held[i] else "rule"
                            for i, r in enumerate(reasons)]
@@ -454,7 +459,7 @@ class CDHSSRL(Agent):
                             self._bc_trans = self._bc_trans[-8 * self.hssp.batch:]
                             self.hssp.done_transitions = []
             stalled = {i: int(old[i]) for i in ended if reasons[i] == "deadlock"}
-            self._start_options(ended, next_obs, dom, [self._cur[i].obs for i in ended], stalled)
+            self._start_options(ended, next_obs, rule, [self._cur[i].obs for i in ended], stalled)
             self._switch_w.extend((self._option != old)[~done].astype(float).tolist())
             next_cond = self._eye[self._option]
         else:
@@ -473,7 +478,7 @@ class CDHSSRL(Agent):
                 for i in idx:
                     self.options.reset(i, {"domain": dom_new[i], "waypoint_index": infos["waypoint_index"][i],
                                            "plan_version": 0})
-                self._start_options(idx, next_obs, dom_new, [None] * len(idx))
+                self._start_options(idx, next_obs, _rule_field(infos, n), [None] * len(idx))
         self._risk_w.extend(risk.tolist())
         self._corr_w.extend(corr.tolist())
         self._obs = next_obs

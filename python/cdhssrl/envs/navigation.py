@@ -390,7 +390,8 @@ class NavigationEnv(gym.Env):
         self._distance = 0.0
         self._trail: list[tuple[float, float, int]] = [(start[0], start[1], mode)]
         info = {"episode": episode, "task": spec.task, "world": spec.name, "split": self.split,
-                "domain": self._prev_domain, "mode": mode, "optimal_length": spec.optimal_length,
+                "domain": self._prev_domain, "rule_mode": int(core.rule_mode), "mode": mode,
+                "optimal_length": spec.optimal_length,
                 "waypoint_index": int(core.next_waypoint), "plan_version": 0, "random_start": random_start,
                 "time_limit_steps": self._params.max_steps, "nominal_time": spec.nominal_time}
         self._plan_version0 = int(core.plan_version)
@@ -457,6 +458,9 @@ class NavigationEnv(gym.Env):
             "violation": r.violation,
             "forbidden": r.forbidden,
             "domain": r.domain,
+            # the mode the environment's rule picks now (EnvParams.mode_rule): what
+            # mode_control="auto" requests at the next step, offered to agents that choose
+            "rule_mode": r.rule_mode,
             "mode": r.mode,
             "switched": r.switched,
             "transition": transition,

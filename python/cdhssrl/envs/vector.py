@@ -27,7 +27,7 @@ from .navigation import NavigationEnv
 
 #: Columns of the native batch result (``BatchEnvCore.step``), the EnvStep fields of the same names.
 _FIELDS = tuple(_core.envs.BATCH_FIELDS)
-_INT_FIELDS = ("termination", "mode", "domain")
+_INT_FIELDS = ("termination", "mode", "domain", "rule_mode")
 _BOOL_FIELDS = ("terminated", "truncated", "violation", "collision", "grounding", "rollover", "switched",
                 "forbidden")
 
