@@ -73,11 +73,14 @@ def test_actions_in_the_action_space():
         assert env.action_space.contains(a)
 
 
-def test_agent_mode_domain_rule_drives_like_auto():
-    auto = NavigationEnv("crossdomain", dynamics="planar", split="test")
-    agent = NavigationEnv("crossdomain", dynamics="planar", split="test", mode_control="agent")
+@pytest.mark.parametrize("rule, env_rule", [("env", 1), ("domain", 0)])
+def test_agent_mode_rule_drives_like_auto(rule, env_rule):
+    """The controller's "env" rule requests what the environment's rule picks; its "domain"
+    rule is the environment's mode_rule 0."""
+    auto = NavigationEnv("crossdomain", dynamics="planar", split="test", mode_rule=env_rule)
+    agent = NavigationEnv("crossdomain", dynamics="planar", split="test", mode_control="agent", mode_rule=env_rule)
     a1, i1 = run(auto, ReferenceController(), 99)
-    a2, i2 = run(agent, ReferenceController(), 99)
+    a2, i2 = run(agent, ReferenceController(mode_rule=rule), 99)
     assert all(isinstance(a, dict) and agent.action_space.contains(a) for a in a2)
     assert np.array_equal(np.array(a1), np.array([a["command"] for a in a2]))
     l1, l2 = i1[-1]["episode_log"], i2[-1]["episode_log"]

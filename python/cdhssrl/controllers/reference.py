@@ -71,9 +71,10 @@ Per control step (20 Hz):
    on its first 3 s exclude a candidate), keeping to the side chosen before.
 7. **Mode.** ``mode_control="auto"``: the environment's threshold rule selects the mode
    (the action is the command only). ``mode_control="agent"``: the controller requests the
-   mode itself by ``mode_rule``: ``"domain"`` is the same rule as the environment's (the
-   mode that suits the domain under the robot, from the observation's ``domain``
-   one-hot), so both settings drive the robot identically; ``"depth"`` engages the
+   mode itself by ``mode_rule``: ``"env"`` (default) requests the environment's rule
+   (the observation's ``rule_mode`` one-hot), so both settings drive the robot
+   identically; ``"domain"`` the mode that suits the domain under the robot (the
+   observation's ``domain`` one-hot: the environment's ``mode_rule=0``); ``"depth"`` engages the
    transition (climbing) mode as soon as the depth probe 1 m ahead reads shallower than
    the float depth plus ``shallow_margin``, before the tracks bear on the slope, and
    keeps it over the shore band (no earlier out of it than the domain rule).
@@ -189,9 +190,10 @@ class ReferenceParams:
     predict the robot's motion in the vessel check."""
     heading_gain: float = 1.5
     """Turn command per radian of heading error during an avoidance manoeuvre."""
-    mode_rule: str = "domain"
-    """Mode rule with ``mode_control="agent"``: ``"domain"`` (the environment's auto rule:
-    the mode that suits the domain under the robot) or ``"depth"`` (transition as soon as
+    mode_rule: str = "env"
+    """Mode rule with ``mode_control="agent"``: ``"env"`` (the environment's rule, from the
+    observation's ``rule_mode`` one-hot), ``"domain"`` (the mode that suits the domain
+    under the robot: the environment's ``mode_rule=0``) or ``"depth"`` (transition as soon as
     the sensed depth 1 m ahead falls below the float depth plus ``shallow_margin``, back
     to water once both probes read deeper than that, land on dry ground with dry ground
     ahead beyond the shore band: the climbing gear is engaged before the tracks touch the
@@ -201,8 +203,8 @@ class ReferenceParams:
 
     def validate(self) -> None:
         """Raises ValueError naming the first bad field."""
-        if self.mode_rule not in ("domain", "depth"):
-            raise ValueError(f"mode_rule: expected 'domain' or 'depth', got {self.mode_rule!r}")
+        if self.mode_rule not in ("env", "domain", "depth"):
+            raise ValueError(f"mode_rule: expected 'env', 'domain' or 'depth', got {self.mode_rule!r}")
         for f in dataclasses.fields(self):
             if f.name == "mode_rule":
                 continue
@@ -670,7 +672,9 @@ class ReferenceController(Controller):
 
     def _mode_request(self, o: np.ndarray, domain: int) -> int:
         """The mode to request with ``mode_control="agent"`` (see ``mode_rule``)."""
-        if self.params.mode_rule == "domain":
+        if self.params.mode_rule == "env" and "rule_mode" in self._layout:
+            return int(np.argmax(o[self._layout["rule_mode"]]))
+        if self.params.mode_rule in ("env", "domain"):  # an observation without rule_mode: the domain
             return domain
         # "depth": from the sensed depth here and 1 m ahead (the observation's terrain probes).
         terr = o[self._layout["terrain"]] * self.env._params.depth_scale
