@@ -292,6 +292,10 @@ class NavigationEnv(gym.Env):
         assert self.spec_ is not None and self._planner is not None
         if self.planner == "greedy":
             cells = greedy_path(self.spec_.costmap, start, self.spec_.goal, self.greedy_horizon)
+            if len(cells) >= 2 and self.spec_.costmap.lethal[cells[0, 0], cells[0, 1]]:
+                # the robot stands in a lethal cell (it drifted in, or the start is on its
+                # edge): no passable move leaves it, so the plan starts at the next cell
+                cells = cells[1:]
             if len(cells) < 2:  # a dead end right here: keep the old plan (if any)
                 if self._plan_xy is not None:
                     return
