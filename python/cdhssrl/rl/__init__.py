@@ -25,7 +25,7 @@ Pieces:
   the buffer, PER weights, Huber, hard or Polyak target, action masks) and ``DQN``.
 - ``ddpg``: ``DeterministicActor``, ``DDPGLearner`` (DDPG, or TD3: twin critics, target
   smoothing, delayed actor), ``action_change_penalty`` (I-DDPG) and ``DDPG``/``TD3``.
-- ``her``: ``her_relabel`` and ``HindsightRelabeler`` (goal relabelling for
+- ``her``: ``her_relabel``, ``goal_indices`` and ``HindsightRelabeler`` (goal relabelling for
   goal-conditioned SAC/TD3).
 - ``evaluate``: ``evaluate_policy``.
 

@@ -35,7 +35,7 @@ import numpy as np
 from ._util import check_int
 from .buffers import ReplayBuffer, _np_generator
 
-__all__ = ["her_relabel", "HindsightRelabeler", "STRATEGIES"]
+__all__ = ["goal_indices", "her_relabel", "HindsightRelabeler", "STRATEGIES"]
 
 GoalFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 STRATEGIES = ("future", "final", "episode")
@@ -49,6 +49,26 @@ def _goal_range(goal: tuple[int, int], obs_dim: int) -> tuple[int, int]:
     if not 0 <= start < stop <= obs_dim:
         raise ValueError(f"goal: expected 0 <= start < stop <= {obs_dim}, got {goal!r}")
     return start, stop
+
+
+def goal_indices(T: int, k: int, strategy: str = "future",
+                 rng: np.random.Generator | int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The draws of ``her_relabel`` alone: ``source (k T,)`` (``t = 0, 0, ..., 1, 1, ...``,
+    ``k`` each) and ``goal_index (k T,)`` (``t'`` by the strategy) for an episode (or any
+    stretch) of ``T >= 1`` transitions. For learners that build the relabelled transitions
+    themselves (e.g. goals in another frame, n-step windows: ``agents.ph_drl``)."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy: expected one of {STRATEGIES}, got {strategy!r}")
+    T, k = check_int("T", T), check_int("k", k)
+    gen = _np_generator(rng)
+    src = np.repeat(np.arange(T), k)
+    if strategy == "future":
+        gi = src + np.floor(gen.random(src.size) * (T - src)).astype(np.int64)
+    elif strategy == "final":
+        gi = np.full(src.size, T - 1, dtype=np.int64)
+    else:
+        gi = gen.integers(0, T, size=src.size)
+    return src, gi
 
 
 def her_relabel(obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray,
@@ -81,14 +101,7 @@ def her_relabel(obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray,
     term = np.asarray(terminated, dtype=np.float32).reshape(-1)
     if actions.shape[0] != T or term.shape[0] != T:
         raise ValueError(f"actions/terminated: expected {T} rows")
-    gen = _np_generator(rng)
-    src = np.repeat(np.arange(T), k)
-    if strategy == "future":
-        gi = src + np.floor(gen.random(src.size) * (T - src)).astype(np.int64)
-    elif strategy == "final":
-        gi = np.full(src.size, T - 1, dtype=np.int64)
-    else:
-        gi = gen.integers(0, T, size=src.size)
+    src, gi = goal_indices(T, k, strategy, _np_generator(rng))
     g = ag[gi]
     o, no = obs[src].copy(), next_obs[src].copy()
     o[:, start:stop] = g
