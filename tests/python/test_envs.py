@@ -567,6 +567,9 @@ def _check_log(log: EpisodeLog, steps: list, info0: dict) -> None:
     assert log.path_length == pytest.approx(steps[-1][5]["distance"], rel=0.05)
     assert log.episode == info0["episode"] and log.task == info0["task"]
     assert log.termination == steps[-1][5]["termination"]
+    # info["pose"]: the world pose after each step (the reset info's: the start), as logged
+    assert np.array_equal(log.positions[1:], [s[5]["pose"][:2] for s in steps])
+    assert np.array_equal(log.positions[0], info0["pose"][:2])
     m = compute_metrics([log])
     assert m["n_episodes"] == 1 and m["SR"] == float(log.success)
     assert m["total_steps"] == len(steps)

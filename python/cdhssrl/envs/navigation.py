@@ -392,9 +392,15 @@ class NavigationEnv(gym.Env):
         info = {"episode": episode, "task": spec.task, "world": spec.name, "split": self.split,
                 "domain": self._prev_domain, "mode": mode, "optimal_length": spec.optimal_length,
                 "waypoint_index": int(core.next_waypoint), "plan_version": 0, "random_start": random_start,
-                "time_limit_steps": self._params.max_steps, "nominal_time": spec.nominal_time}
+                "time_limit_steps": self._params.max_steps, "nominal_time": spec.nominal_time,
+                "pose": self._pose()}
         self._plan_version0 = int(core.plan_version)
         return self._obs.copy(), info
+
+    def _pose(self) -> np.ndarray:
+        """The robot's world pose now: ``(3,)`` float64 x, y (m), yaw (rad), as ``info["pose"]``."""
+        b = self._core.state().body
+        return np.array([b.x, b.y, b.yaw], dtype=np.float64)
 
     def _episode_max_steps(self, spec: EpisodeSpec) -> int:
         """The episode's time limit in steps: the fixed one, or from its plan."""
@@ -471,6 +477,7 @@ class NavigationEnv(gym.Env):
             "plan_version": int(self._core.plan_version) - self._plan_version0,
             "termination": TERMINATIONS[r.termination],
             "is_success": r.termination == 1,
+            "pose": self._pose(),
         }
         if r.terminated or r.truncated:
             self.last_episode = self.episode_log()
