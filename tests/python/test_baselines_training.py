@@ -1,7 +1,7 @@
 """The baselines on the agent API: construction checks (action kinds, mode control),
 the shared flat collection (masks in infos, rule-based mode switch), each method's
 training-time part (HEA-PPO's PPO updates, IMTCMO's relaxation, BarrierNet's rows,
-pH-DRL's subgoal argmax), learn/predict/save/load round trips, refusal of another
+pH-DRL's subgoal argmax and hindsight relabelling), learn/predict/save/load round trips, refusal of another
 method's checkpoint, and ``cdhssrl train --method NAME`` / ``eval --checkpoint`` at the
 smoke preset."""
 
@@ -212,6 +212,155 @@ def test_ph_drl_learns_both_levels():
     assert m.sac.n_updates > 0 and stats["hl_updates"] > 0 and np.isfinite(stats["hl_loss"])
     n = len(m.buffer)
     assert np.abs(m.buffer.extras["cond"][:n]).max() > 0  # the low level is conditioned on subgoals
+
+
+def test_ph_drl_pose_frame_matches_the_observation():
+    """info["pose"] put through to_body gives the goal's bearing the observation reports."""
+    from cdhssrl.agents.ph_drl import to_body
+
+    env = make_env_factory(build("ph_drl")[0])("val")
+    obs, info = env.reset(seed=0, options={"episode": 3})
+    sl = env.unwrapped.obs_layout["goal"]
+    goal = np.asarray(env.unwrapped.spec_.goal, dtype=np.float64)[None]
+    for t in range(12):
+        b = to_body(np.asarray(info["pose"])[None], goal)[0]
+        assert np.allclose(obs[sl][1:], b / np.linalg.norm(b), atol=1e-5), t  # (cos, sin) of the bearing
+        obs, _, _, _, info = env.step(np.array([0.6, 0.5 if t < 6 else -0.7], np.float32))
+
+
+class _Recorder:
+    """Stands in for a buffer: forwards ``add`` and remembers the rows each call wrote."""
+
+    def __init__(self, buffer):
+        self.buffer, self.rows = buffer, []
+
+    def add(self, obs, *args, **kw):
+        start = self.buffer.pos
+        self.buffer.add(obs, *args, **kw)
+        self.rows.extend((start + np.arange(len(obs))) % self.buffer.capacity)
+
+    def __getattr__(self, name):
+        return getattr(self.buffer, name)
+
+
+def _run_recording(m, steps):
+    """Trains ``m`` ``steps`` vector steps; returns per member the steps' (obs, pose after,
+    done, a new subgoal chosen after it: a segment's end, the pose the next step starts
+    from) with the reset poses first, and the calls of ``relabel_segment``."""
+    import cdhssrl.agents.ph_drl as ph
+
+    calls, chosen = [], []
+    orig_rel, orig_choose = ph.relabel_segment, m._choose
+
+    def relabel(*a, **kw):
+        out = orig_rel(*a, **kw)
+        calls.append((len(chosen), a, out))
+        return out
+
+    def choose(idx, *a):
+        chosen[-1].update(int(i) for i in idx)
+        return orig_choose(idx, *a)
+
+    m._choose = choose
+    recs = [[] for _ in range(m.n)]
+    ph.relabel_segment = relabel
+    try:
+        chosen.append(set())  # the initial reset's choices
+        m._reset()
+        starts = np.asarray(m._infos["pose"]).copy()
+        for _ in range(steps):
+            chosen.append(set())
+            obs = m._obs.copy()
+            m.train_step()
+            infos = m._infos
+            done = np.zeros(m.n, bool) if "final_info" not in infos else infos["_final_info"]
+            for i in range(m.n):
+                pose = infos["final_info"]["pose"][i] if done[i] else infos["pose"][i]
+                recs[i].append((obs[i], np.asarray(pose), bool(done[i]), i in chosen[-1],
+                                np.asarray(infos["pose"][i])))
+    finally:
+        ph.relabel_segment = orig_rel
+    return starts, recs, calls
+
+
+def test_ph_drl_relabels_with_positions_reached_later_in_the_same_segment():
+    _, m = build("ph_drl", env={"max_steps": 25}, subgoal_every=7, her_k=3)
+    assert m.hp.her_k == 3
+    starts, recs, calls = _run_recording(m, 60)
+    assert len(calls) > 20
+    n_done = sum(r[2] for rec in recs for r in rec)
+    assert n_done >= 4  # episode ends happened
+    covered = 0
+    for n_chosen, (o, _a, _r, _d, _no, poses), rel in calls:
+        L, end = len(o), n_chosen - 1  # relabelled during vector step end - 1 (0-based)
+        s = end - L
+        # the member whose steps s .. end - 1 these are (by the observations)
+        found = [i for i in range(m.n) if s >= 0 and all(np.array_equal(recs[i][s + t][0], o[t]) for t in range(L))]
+        assert len(found) == 1
+        i = found[0]
+        seg = recs[i][s:end]
+        # the segment runs from just after a subgoal choice to the next one: no subgoal change
+        # inside, and an episode end only at its last step
+        assert seg[-1][3] and not any(r[3] for r in seg[:-1])
+        assert s == 0 or recs[i][s - 1][3]
+        assert not any(r[2] for r in seg[:-1])
+        # the poses: where step s started (after the step before, or the new episode's start), then after each
+        np.testing.assert_array_equal(poses[0], starts[i] if s == 0 else recs[i][s - 1][4])
+        np.testing.assert_array_equal(poses[1:], [r[1] for r in seg])
+        assert s == 0 or not recs[i][s - 1][2] or not np.array_equal(poses[0], recs[i][s - 1][1])
+        after = np.array([r[1][:2] for r in seg])
+        for j in range(len(rel["goals"])):
+            t = rel["source"][j]
+            hits = np.flatnonzero(np.all(after == rel["goals"][j], axis=1))
+            assert hits.size and hits.max() >= t  # a position reached at or after step t, in the segment
+        covered += L
+    assert m._her_added == 3 * covered
+
+
+def test_ph_drl_her_k_0_stores_exactly_the_real_transitions():
+    def run(k):
+        _, m = build("ph_drl", env={"max_steps": 25}, subgoal_every=7, her_k=k, learning_starts=100_000)
+        rec = _Recorder(m.buffer)
+        m.nstep.buffer = rec  # the real (n-step) transitions go through the writer
+        for _ in range(50):
+            m.train_step()
+        return m, np.array(rec.rows, dtype=np.int64)
+
+    m0, rows0 = run(0)
+    m4, rows4 = run(4)
+    b0, b4 = m0.buffer, m4.buffer
+    assert len(b0) == len(rows0) > 100 and m0._her_added == 0 and np.array_equal(rows0, np.arange(len(b0)))
+    # the same (random-action) run with relabelling: its real rows are those of her_k = 0, the rest 4 copies
+    assert len(rows4) == len(rows0) and len(b4) == len(rows4) + m4._her_added and m4._her_added > 0
+    assert m4._her_added % 4 == 0
+    for name in ("obs", "actions", "rewards", "next_obs", "terminated", "discounts"):
+        np.testing.assert_array_equal(getattr(b4, name)[rows4], getattr(b0, name)[:len(b0)], err_msg=name)
+    for name in ("cond", "next_cond"):
+        np.testing.assert_array_equal(b4.extras[name][rows4], b0.extras[name][:len(b0)], err_msg=name)
+    with pytest.raises(ValueError, match="agent.her_k"):
+        build("ph_drl", her_k=-1)
+    with pytest.raises(ValueError, match="agent.her_k"):
+        build("ph_drl", her_k=1.5)
+
+
+def test_ph_drl_hindsight_is_deterministic_and_checkpointed(tmp_path):
+    def run():
+        _, m = build("ph_drl", env={"max_steps": 25}, subgoal_every=7)
+        for _ in range(50):
+            m.train_step()
+        return m
+
+    a, b = run(), run()
+    assert a.hp.her_k == 4 and a._her_added > 0 and a.sac.n_updates > 0  # on by default, learning from it
+    n = len(a.buffer)
+    assert len(b.buffer) == n
+    for name in ("obs", "actions", "rewards", "next_obs", "discounts"):
+        np.testing.assert_array_equal(getattr(a.buffer, name)[:n], getattr(b.buffer, name)[:n], err_msg=name)
+    np.testing.assert_array_equal(a.buffer.extras["cond"][:n], b.buffer.extras["cond"][:n])
+    for pa, pb in zip(a.sac.state_dict()["actor"].values(), b.sac.state_dict()["actor"].values()):
+        assert torch.equal(pa, pb)
+    m2 = Agent.load(a.save(tmp_path / "agent.pt"))
+    assert m2.hp.her_k == 4 and m2.her_rng.bit_generator.state == a.her_rng.bit_generator.state
 
 
 @pytest.mark.parametrize("method", BASELINES)

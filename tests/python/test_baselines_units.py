@@ -1,8 +1,11 @@
 """Distinctive parts of the baselines, on hand-made inputs: the discrete adapter and its
 masks, path operators and scoring, constrained domination, the shrinking relaxation, the
-barrier QP layer and its gains, the subgoal candidates and selection."""
+barrier QP layer and its gains, the subgoal candidates and selection, pH-DRL's hindsight
+relabelling of a subgoal segment by hand."""
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import pytest
@@ -14,7 +17,7 @@ from cdhssrl.agents.hea_ppo import FEATURES, search_features
 from cdhssrl.agents.imtcmo import relaxation
 from cdhssrl.agents.paths import (OPERATORS, PathProblem, apply_operator, crowding_distance, initial_population,
                                   knee_point, nondominated_ranks, nsga2_select)
-from cdhssrl.agents.ph_drl import candidates, select_subgoal
+from cdhssrl.agents.ph_drl import PHDRL, PHDRLConfig, candidates, relabel_segment, select_subgoal, subgoal_cond, to_body
 from cdhssrl.safety import KIND_CODES
 
 
@@ -233,6 +236,82 @@ def test_subgoal_selection_picks_the_argmax_value():
     rng = np.random.default_rng(0)
     picks = np.array([select_subgoal(v, 1.0, rng) for _ in range(200)])
     assert set(picks[:, 0].tolist()) == {0, 1, 2}  # epsilon 1: uniform
+
+
+def _low_reward(**hp):
+    """pH-DRL's own low-level reward (``PHDRL.low_reward``) with the given settings, scale 10 m."""
+    from types import SimpleNamespace
+
+    return functools.partial(PHDRL.low_reward, SimpleNamespace(hp=PHDRLConfig(**hp), wp_scale=10.0))
+
+
+def test_low_level_reward_by_hand():
+    f = _low_reward(reward_scale=2.0, subgoal_coef=1.0, reach_bonus=1.0, reach_radius=0.3)
+    r, reached = f(np.array([0.1, 0.1, 0.1]), np.array([[0.1, 0.0], [0.0, -0.1], [0.1, 0.0]]),
+                   np.array([[0.5, 0.0], [0.0, -0.2], [0.5, 0.0]]), np.array([True, True, False]))
+    # 1 m -> 0.5 m: 2 (0.1 + 0.5); 1 m -> 0.2 m, reached: 2 (0.1 + 0.8 + 1); gone: 2 (0.1 + 1)
+    assert np.allclose(r, [1.2, 3.8, 2.2]) and reached.tolist() == [False, True, False]
+
+
+def test_to_body_and_the_goal_input():
+    pose = np.array([[1.0, 2.0, np.pi / 2], [0.0, 0.0, np.pi]])
+    # facing +y, a point 3 m further along +y is 3 m ahead; facing -x, (0, 1) is 1 m to the right
+    assert np.allclose(to_body(pose, np.array([[1.0, 5.0], [0.0, 1.0]])), [[3.0, 0.0], [0.0, -1.0]])
+    c = subgoal_cond(np.array([[5.0, -30.0]]), 10.0)
+    assert c.dtype == np.float32 and np.allclose(c, [[0.5, -2.0]])  # clipped at 2 scales
+
+
+def _segment():
+    # 3 steps along +y facing +y (yaw pi/2), 0.5 m per step: positions after step t: 0.5 (t + 1)
+    poses = np.array([[0.0, 0.5 * t, np.pi / 2] for t in range(4)])
+    obs = np.arange(3, dtype=np.float32)[:, None] * np.ones((3, 4), np.float32)
+    next_obs = obs + 100.0
+    actions = np.array([[0.1 * t, -0.1 * t] for t in range(3)], np.float32)
+    return obs, actions, np.array([0.1, 0.2, 0.3]), np.array([False, False, True]), next_obs, poses
+
+
+def test_relabelled_segment_by_hand():
+    obs, actions, env_r, term, next_obs, poses = _segment()
+    f = _low_reward(reward_scale=2.0, subgoal_coef=1.0, reach_bonus=1.0, reach_radius=0.3)
+    rel = relabel_segment(obs, actions, env_r, term, next_obs, poses, k=40, n_step=3, gamma=0.9, reward_fn=f,
+                          scale=10.0, rng=np.random.default_rng(0))
+    assert len(rel["rewards"]) == 120
+    np.testing.assert_array_equal(rel["source"], np.repeat(np.arange(3), 40))
+    seen = set()
+    for i in range(120):
+        t, tg, e = rel["source"][i], rel["goal_index"][i], rel["last"][i]
+        assert t <= tg <= 2  # a position reached at or after step t, in this segment
+        seen.add((t, tg))
+        np.testing.assert_array_equal(rel["goals"][i], [0.0, 0.5 * (tg + 1)])
+        # each step closes 0.5 m; the goal is reached (within 0.3 m) at step tg, which ends the window
+        assert e == min(t + 2, tg)
+        r = sum(0.9 ** (u - t) * 2.0 * (env_r[u] + 0.5 + (1.0 if u == tg else 0.0)) for u in range(t, e + 1))
+        assert rel["rewards"][i] == pytest.approx(r)
+        assert rel["discount"][i] == pytest.approx(0.9 ** (e - t + 1))
+        # the goal straight ahead, in waypoint scales
+        assert np.allclose(rel["cond"][i], [0.05 * (tg + 1 - t), 0.0], atol=1e-6)
+        assert np.allclose(rel["next_cond"][i], [0.05 * (tg - e), 0.0], atol=1e-6)
+        np.testing.assert_array_equal(rel["obs"][i], obs[t])
+        np.testing.assert_array_equal(rel["actions"][i], actions[t])
+        np.testing.assert_array_equal(rel["next_obs"][i], next_obs[e])
+        assert rel["terminated"][i] == (1.0 if e == 2 else 0.0)
+    assert seen == {(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)}
+    # two cases in numbers: the goal reached by the step itself (success at once), and two steps on
+    i0 = np.flatnonzero((rel["source"] == 0) & (rel["goal_index"] == 0))[0]
+    assert rel["rewards"][i0] == pytest.approx(2.0 * (0.1 + 0.5 + 1.0)) and rel["discount"][i0] == pytest.approx(0.9)
+    i2 = np.flatnonzero((rel["source"] == 0) & (rel["goal_index"] == 2))[0]
+    assert rel["rewards"][i2] == pytest.approx(1.2 + 0.9 * 1.4 + 0.81 * 3.6)
+    # 1-step windows; the same generator state gives the same draws, another one others
+    one = relabel_segment(obs, actions, env_r, term, next_obs, poses, k=40, n_step=1, gamma=0.9, reward_fn=f,
+                          scale=10.0, rng=np.random.default_rng(0))
+    np.testing.assert_array_equal(one["goal_index"], rel["goal_index"])
+    assert np.array_equal(one["last"], one["source"])
+    other = relabel_segment(obs, actions, env_r, term, next_obs, poses, k=40, n_step=3, gamma=0.9, reward_fn=f,
+                            scale=10.0, rng=np.random.default_rng(1))
+    assert not np.array_equal(other["goal_index"], rel["goal_index"])
+    with pytest.raises(ValueError, match="poses"):
+        relabel_segment(obs, actions, env_r, term, next_obs, poses[:3], k=2, n_step=3, gamma=0.9, reward_fn=f,
+                        scale=10.0, rng=np.random.default_rng(0))
 
 
 # ---------------------------------------------------------------------- n-step writer

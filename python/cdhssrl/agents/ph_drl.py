@@ -16,28 +16,40 @@ Reading (DESIGN.md; the paper was not found; docs/baselines.md):
   (epsilon-greedy in training). ``Q_H`` learns from the SMDP transitions of the decisions:
   ``y = R + gamma^k max_c' Q_H'(s', c')`` with ``R`` the discounted environment reward over
   the ``k`` steps, the target network polyak-averaged.
-- **Low level**: SAC conditioned on the subgoal's body-frame position (``cond``, 2 numbers),
-  rewarded ``reward_scale (r + subgoal_coef (d_before - d_after) + reach_bonus [reached])``
-  (``d``: distance to the subgoal); n-step windows are cut where the subgoal changes.
-  Without hindsight relabelling: HER is not in the RL core yet (docs/baselines.md).
+- **Low level**: SAC conditioned on the subgoal's body-frame position (``cond``, 2 numbers,
+  :func:`subgoal_cond`), rewarded by :meth:`PHDRL.low_reward`: ``reward_scale (r +
+  subgoal_coef (d_before - d_after) + reach_bonus [reached or gone])`` (``d``: distance to
+  the subgoal); n-step windows are cut where the subgoal changes.
+- **Hindsight relabelling** (Andrychowicz et al. 2017, ``future`` strategy,
+  :func:`relabel_segment`): when a subgoal's segment ends (reached, gone, ``subgoal_every``
+  steps, or the episode's end), each of its transitions ``t`` is stored ``her_k`` more
+  times with the goal replaced by the robot's position after a step ``t'`` drawn uniformly
+  in ``{t, ..., end}`` of the same segment (from ``info["pose"]``; a fixed world point,
+  put in the body frame of each state), the reward recomputed by the same
+  :meth:`PHDRL.low_reward` and the n-step window cut at the segment's end and where the
+  relabelled goal is reached. ``her_k = 0``: only the real transitions.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 import torch
 
 from ..rl import ReplayBuffer, SACLearner, make_generator, mlp
+from ..rl.her import goal_indices
 from .collection import NStepWriter, StepBatch, field
 from .flat import FlatAgent, OffPolicyConfig, updates_due
 from .registry import register_agent
 
-__all__ = ["PHDRL", "PHDRLConfig", "candidates", "select_subgoal"]
+__all__ = ["PHDRL", "PHDRLConfig", "candidates", "relabel_segment", "select_subgoal", "subgoal_cond", "to_body"]
+
+#: The low level's goal input is clipped to this many ``waypoint_scale`` per axis.
+COND_CLIP = 2.0
 
 
 def candidates(obs: np.ndarray, wp_slice: slice, scale: float, offsets: np.ndarray, n_slots: int) -> np.ndarray:
@@ -53,6 +65,86 @@ def candidates(obs: np.ndarray, wp_slice: slice, scale: float, offsets: np.ndarr
     return c.reshape(N, -1, 2)
 
 
+def to_body(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """World points ``xy (M, 2)`` in the body frames of poses ``(M, 3)`` (x, y, yaw:
+    ``info["pose"]``): forward and left offsets in metres, the frame of the observation's
+    waypoints."""
+    pose = np.asarray(pose, dtype=np.float64)
+    d = np.asarray(xy, dtype=np.float64) - pose[:, :2]
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], 1)
+
+
+def subgoal_cond(pos: np.ndarray, scale: float) -> np.ndarray:
+    """The low level's goal input of body-frame subgoal positions ``pos (M, 2)`` (metres):
+    ``pos / scale`` clipped to ``+-COND_CLIP``, float32."""
+    return np.clip(np.asarray(pos) / scale, -COND_CLIP, COND_CLIP).astype(np.float32)
+
+
+def relabel_segment(obs: np.ndarray, actions: np.ndarray, env_rewards: np.ndarray, terminated: np.ndarray,
+                    next_obs: np.ndarray, poses: np.ndarray, *, k: int, n_step: int, gamma: float,
+                    reward_fn: Callable[..., tuple[np.ndarray, np.ndarray]], scale: float,
+                    rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The ``k L`` hindsight transitions of one subgoal segment of ``L`` steps (``future``).
+
+    Args:
+        obs, next_obs: ``(L, O)`` the observations before and after each step.
+        actions: ``(L, 2)`` the executed commands; ``env_rewards (L,)`` the environment's
+            rewards; ``terminated (L,)`` its termination flags.
+        poses: ``(L + 1, 3)`` world poses before step 0, after step 0, ..., after step L-1.
+        k: relabels per step (>= 1); ``n_step``, ``gamma``: the low level's n-step return.
+        reward_fn: ``(env_reward, cond, pos_after, alive) -> (reward, reached)``, the low
+            level's own reward (:meth:`PHDRL.low_reward`).
+        scale: ``waypoint_scale`` (:func:`subgoal_cond`).
+        rng: the goal draws (:func:`cdhssrl.rl.her.goal_indices`).
+
+    Transition ``t``'s copies have goals ``g' = poses[t' + 1, :2]`` (the position reached
+    by step ``t' >= t`` of the segment, uniform). Each is an n-step transition from step
+    ``t`` over steps ``t .. e``, ``e`` the first of ``t + n_step - 1``, the segment's last
+    step and the step that reaches ``g'`` (``reward_fn``'s ``reached``): the discounted
+    sum of ``reward_fn(env_rewards[u], cond_u, pos_after_u, True)`` with ``cond_u =
+    subgoal_cond(to_body(poses[u], g'))`` and ``pos_after_u = to_body(poses[u + 1], g')``,
+    ``next_obs[e]``, ``terminated[e]``, ``next_cond = subgoal_cond(to_body(poses[e + 1],
+    g'))`` and the discount ``gamma^(e - t + 1)``. Returns these (``obs``, ``actions``,
+    ``rewards``, ``next_obs``, ``terminated``, ``cond``, ``next_cond``, ``discount``) and
+    ``goals (k L, 2)`` (world), ``source`` (``t``), ``goal_index`` (``t'``), ``last``
+    (``e``), rows ordered ``t = 0, 0, ..., 1, 1, ...``.
+    """
+    L = len(actions)
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.shape != (L + 1, 3):
+        raise ValueError(f"poses: expected shape {(L + 1, 3)}, got {poses.shape}")
+    src, gi = goal_indices(L, k, "future", rng)
+    goals = poses[gi + 1, :2]
+    M = len(src)
+    ret = np.zeros(M)
+    disc = np.ones(M)
+    last = src.copy()
+    open_ = np.ones(M, dtype=bool)
+    cond0 = np.zeros((M, 2), dtype=np.float32)
+    alive = np.ones(M, dtype=bool)
+    for j in range(int(n_step)):
+        u = src + j
+        live = open_ & (u < L)
+        if not live.any():
+            break
+        uu = np.minimum(u, L - 1)
+        cond = subgoal_cond(to_body(poses[uu], goals), scale)
+        r, reached = reward_fn(np.asarray(env_rewards, dtype=np.float64)[uu], cond,
+                               to_body(poses[uu + 1], goals), alive)
+        if j == 0:
+            cond0 = cond
+        ret = np.where(live, ret + disc * r, ret)
+        disc = np.where(live, disc * gamma, disc)
+        last = np.where(live, uu, last)
+        open_ = live & ~reached
+    next_cond = subgoal_cond(to_body(poses[last + 1], goals), scale)
+    return {"obs": np.asarray(obs)[src], "actions": np.asarray(actions)[src], "rewards": ret,
+            "next_obs": np.asarray(next_obs)[last], "terminated": np.asarray(terminated, dtype=np.float32)[last],
+            "cond": cond0, "next_cond": next_cond, "discount": disc.astype(np.float32), "goals": goals,
+            "source": src, "goal_index": gi, "last": last}
+
+
 def select_subgoal(values: np.ndarray, epsilon: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
     """The chosen candidate per row of ``values (N, C)``: the argmax, or with probability
     ``epsilon`` a uniform one (``rng`` needed then)."""
@@ -66,7 +158,9 @@ def select_subgoal(values: np.ndarray, epsilon: float = 0.0, rng: np.random.Gene
 
 @dataclasses.dataclass
 class PHDRLConfig(OffPolicyConfig):
-    """OffPolicyConfig (the low-level SAC) plus the subgoal level."""
+    """OffPolicyConfig (the low-level SAC) plus the subgoal level and ``her_k``: the
+    hindsight copies stored per low-level transition (goals reached later in the same
+    subgoal segment, :func:`relabel_segment`; 0: no relabelling)."""
 
     subgoal_every: int = 20
     candidate_offsets: tuple[float, ...] = (-1.5, 0.0, 1.5)
@@ -80,6 +174,7 @@ class PHDRLConfig(OffPolicyConfig):
     hl_hidden_sizes: tuple[int, ...] = (128, 128)
     hl_epsilon: float = 0.1
     hl_tau: float = 0.01
+    her_k: int = 4
 
     def check(self) -> None:
         super().check()
@@ -87,6 +182,8 @@ class PHDRLConfig(OffPolicyConfig):
         for k in ("subgoal_every", "hl_batch", "hl_buffer"):
             if getattr(self, k) < 1:
                 raise ValueError(f"{w}.{k}: expected an integer >= 1, got {getattr(self, k)!r}")
+        if isinstance(self.her_k, bool) or not isinstance(self.her_k, int) or self.her_k < 0:
+            raise ValueError(f"{w}.her_k: expected an integer >= 0 (0: no hindsight relabelling), got {self.her_k!r}")
         if self.candidate_slots is not None and self.candidate_slots < 1:
             raise ValueError(f"{w}.candidate_slots: expected null or an integer >= 1, got {self.candidate_slots!r}")
         if not self.candidate_offsets:
@@ -155,6 +252,10 @@ class PHDRL(FlatAgent):
         self._sac_stats = {k: math.nan for k in _STATS}
         self._hl_loss = math.nan
         self._reached = 0
+        self.her_rng = np.random.default_rng([self.seed, 47])
+        self._pose = np.zeros((n, 3))  # each member's world pose now (info["pose"])
+        self._seg: list[list[tuple[Any, ...]]] = [[] for _ in range(n)]  # the segments in progress
+        self._her_added = 0
 
     # ------------------------------------------------------------------ the subgoal level
     def candidates(self, obs: np.ndarray) -> np.ndarray:
@@ -201,14 +302,42 @@ class PHDRL(FlatAgent):
         return (field(infos, "waypoint_index", self.n).astype(np.int64),
                 field(infos, "plan_version", self.n).astype(np.int64))
 
+    def _poses(self, infos: Mapping[str, Any], what: str = "infos") -> np.ndarray:
+        p = infos.get("pose")
+        if p is None:
+            raise ValueError(f"{what}: ph_drl's hindsight relabelling (agent.her_k > 0) needs info['pose'] "
+                             "from the environment (NavigationEnv reports it)")
+        return np.asarray(p, dtype=np.float64).reshape(self.n, 3)
+
+    def low_reward(self, env_reward: np.ndarray, cond: np.ndarray, pos_after: np.ndarray,
+                   alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The low level's reward of steps toward subgoals, and whether each reached its subgoal.
+
+        ``env_reward (M,)`` the environment's; ``cond (M, 2)`` the goal input before the step
+        (:func:`subgoal_cond`, so ``d_before = |cond| waypoint_scale``); ``pos_after (M, 2)``
+        the subgoal's body-frame position after it (metres, ``d_after = |pos_after|``);
+        ``alive (M,)`` whether the subgoal still exists. Returns ``reward_scale (r +
+        subgoal_coef (d_before - d_after) [alive] + reach_bonus [reached or gone])`` with
+        ``reached = alive and d_after < reach_radius``. Real and relabelled transitions
+        are both rewarded by it."""
+        hp = self.hp
+        d_before = np.linalg.norm(np.asarray(cond, dtype=np.float64) * self.wp_scale, axis=1)
+        d_after = np.linalg.norm(np.asarray(pos_after, dtype=np.float64), axis=1)
+        reached = alive & (d_after < hp.reach_radius)
+        bonus = hp.subgoal_coef * np.where(alive, d_before - d_after, 0.0) + hp.reach_bonus * (reached | ~alive)
+        return hp.reward_scale * (np.asarray(env_reward, dtype=np.float64) + bonus), reached
+
     def on_reset(self, obs: np.ndarray, infos: Mapping[str, Any]) -> None:
+        if self.hp.her_k > 0:
+            self._pose = self._poses(infos)
+        self._seg = [[] for _ in range(self.n)]
         wp, pv = self._wp(infos)
         self._choose(np.arange(self.n), obs, wp, pv, self.hp.hl_epsilon)
 
     def act_batch(self, obs: np.ndarray, infos: Mapping[str, Any]) -> np.ndarray:
         wp, pv = self._wp(infos)
         pos, _ = self._subgoal(obs, self._slot, self._off, self._wp0, self._pv0, wp, pv)
-        self._cond = np.clip(pos / self.wp_scale, -2.0, 2.0).astype(np.float32)
+        self._cond = subgoal_cond(pos, self.wp_scale)
         if self._steps < self.hp.learning_starts:
             return self.rng.uniform(-1.0, 1.0, (self.n, 2)).astype(np.float32)
         return self.sac.act(obs, cond=torch.as_tensor(self._cond, device=self.sac.device)).astype(np.float32)
@@ -222,17 +351,15 @@ class PHDRL(FlatAgent):
         wp_end = np.where(done, field(finals, "waypoint_index", n), wp_new).astype(np.int64)
         pv_end = np.where(done, field(finals, "plan_version", n), pv_new).astype(np.int64)
         pos, alive = self._subgoal(step.real_next, self._slot, self._off, self._wp0, self._pv0, wp_end, pv_end)
-        d_before = np.linalg.norm(self._cond * self.wp_scale, axis=1)
-        d_after = np.linalg.norm(pos, axis=1)
-        reached = alive & (d_after < hp.reach_radius)
+        r_low, reached = self.low_reward(step.reward, self._cond, pos, alive)
         gone = ~alive
-        next_cond = np.where(alive[:, None], np.clip(pos / self.wp_scale, -2.0, 2.0), self._cond).astype(np.float32)
-        bonus = hp.subgoal_coef * np.where(alive, d_before - d_after, 0.0) + hp.reach_bonus * (reached | gone)
+        next_cond = np.where(alive[:, None], subgoal_cond(pos, self.wp_scale), self._cond).astype(np.float32)
         self._k += 1
         ends = done | reached | gone | (self._k >= hp.subgoal_every)
-        r_low = hp.reward_scale * (step.reward + bonus)
         self.nstep.add(step.obs, step.a_exec, r_low, step.real_next, step.terminated, done | ends,
                        {"cond": self._cond}, {"next_cond": next_cond})
+        if hp.her_k > 0:
+            self._hindsight(step, done, ends)
         # the decision's SMDP return (environment reward only)
         self._R += np.power(hp.gamma, self._k - 1) * step.reward
         idx = np.flatnonzero(ends)
@@ -255,7 +382,32 @@ class PHDRL(FlatAgent):
                     self._sac_stats = {k: float(s[k]) for k in _STATS}
         return {**{f"sac_{k}": v for k, v in self._sac_stats.items()}, "sac_updates": float(self._updates),
                 "hl_loss": self._hl_loss, "hl_updates": float(self._hl_updates),
-                "subgoals_reached": float(self._reached)}
+                "subgoals_reached": float(self._reached), "her_transitions": float(self._her_added)}
+
+    def _hindsight(self, step: StepBatch, done: np.ndarray, ends: np.ndarray) -> None:
+        """Records the step in its member's segment; relabels and stores the segments that end."""
+        after = self._poses(step.infos)
+        if done.any():
+            fin = self._poses(step.infos.get("final_info", {}), "infos['final_info']")
+            after = np.where(done[:, None], fin, after)  # the main infos hold the new episode's start
+        for i in range(self.n):
+            self._seg[i].append((step.obs[i], step.a_exec[i], float(step.reward[i]), bool(step.terminated[i]),
+                                 step.real_next[i], self._pose[i], after[i]))
+        parts = []
+        for i in np.flatnonzero(ends):
+            o, a, r, d, no, p0, p1 = zip(*self._seg[i])
+            self._seg[i] = []
+            poses = np.concatenate([np.asarray(p0[:1]), np.asarray(p1)])
+            parts.append(relabel_segment(np.stack(o), np.stack(a), np.asarray(r), np.asarray(d), np.stack(no),
+                                         poses, k=int(self.hp.her_k), n_step=int(self.hp.n_step),
+                                         gamma=float(self.hp.gamma), reward_fn=self.low_reward,
+                                         scale=self.wp_scale, rng=self.her_rng))
+        self._pose = self._poses(step.infos)
+        if parts:
+            rel = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+            self.buffer.add(rel["obs"], rel["actions"], rel["rewards"], rel["next_obs"], rel["terminated"],
+                            extras={"cond": rel["cond"], "next_cond": rel["next_cond"]}, discount=rel["discount"])
+            self._her_added += len(rel["rewards"])
 
     def _update_high(self) -> None:
         hp = self.hp
@@ -298,7 +450,7 @@ class PHDRL(FlatAgent):
                                   or np.linalg.norm(pos[0]) < self.hp.reach_radius):
             slot, off, wp0, pv0, k = choose()
             pos, _ = self._subgoal(o, np.array([slot]), np.array([off]), np.array([wp0]), np.array([pv0]), wp, pv)
-        cond = torch.as_tensor(np.clip(pos / self.wp_scale, -2.0, 2.0), dtype=torch.float32, device=self.sac.device)
+        cond = torch.as_tensor(subgoal_cond(pos, self.wp_scale), device=self.sac.device)
         a = self.sac.act(o[0], deterministic=deterministic, cond=cond[0]).astype(np.float32)
         return a, (slot, off, wp0, pv0, k + 1)
 
@@ -316,9 +468,10 @@ class PHDRL(FlatAgent):
         self._updates = int(state["updates"])
         self._hl_updates = int(state["hl_updates"])
         self.nstep.clear()
+        self._seg = [[] for _ in range(self.n)]
 
     def generators(self) -> dict[str, np.random.Generator]:
-        return {"replay": self.buffer.rng, "hl_replay": self.hl_buffer.rng, "hl": self.hl_rng}
+        return {"replay": self.buffer.rng, "hl_replay": self.hl_buffer.rng, "hl": self.hl_rng, "her": self.her_rng}
 
 
 register_agent("ph_drl", PHDRL, overwrite=True)
