@@ -13,6 +13,8 @@ Usage::
 
     python benchmarks/baselines_check.py --methods hea_ppo imtcmo barriernet ph_drl \\
         --benchmarks water land --preset quick --seeds 0 1 2 --episodes 20 --out out/bench/baselines_check.json
+
+``--agent '{"her_k": 0}'`` overrides agent settings of every method (an ablation).
 """
 
 from __future__ import annotations
@@ -61,6 +63,8 @@ def _method(method: str, benchmark: str, seed: int, args: argparse.Namespace) ->
                                 "dynamics": args.dynamics, "device": args.device, "out_dir": str(Path(tmp) / "run")}
         if args.steps is not None:
             over["total_steps"] = args.steps
+        if args.agent:
+            over["agent"] = dict(args.agent)
         cfg = load_config(None, **over)
         t = time.perf_counter()
         res = train(cfg, progress=False)
@@ -87,8 +91,17 @@ def main() -> None:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--stall-steps", type=int, default=None,
                     help="stop a test episode (a failure) after this many steps without progress (default: never)")
+    ap.add_argument("--agent", default=None,
+                    help="a JSON object of agent settings for every method, e.g. '{\"her_k\": 0}' (ph_drl)")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
     args = ap.parse_args()
+    if args.agent is not None:
+        try:
+            args.agent = json.loads(args.agent)
+        except json.JSONDecodeError as exc:
+            ap.error(f"--agent: not JSON ({exc})")
+        if not isinstance(args.agent, dict):
+            ap.error(f"--agent: expected a JSON object, got {args.agent!r}")
     if args.episodes < 1 or (args.steps is not None and args.steps < 1):
         ap.error("--episodes and --steps must be positive")
     from cdhssrl.safety import RandomPolicy
