@@ -31,6 +31,7 @@ SMALL = {
     "mp_dql": {"learning_starts": 20, "batch_size": 16},
     "morl": {"learning_starts": 20},
     "i_ddpg": {"learning_starts": 20},
+    "ippo": {"n_steps": 16, "batch_seqs": 2, "n_epochs": 2},
 }
 
 
