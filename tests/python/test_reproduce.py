@@ -126,7 +126,11 @@ def test_smoke_reproduce_writes_every_table_and_figure_labelled(smoke) -> None:
     index = (rep / "index.md").read_text()
     assert LABEL in index
     line = next(ln for ln in index.splitlines() if ln.startswith("| table1 |"))
-    assert "complete (pending methods" in line and "ippo" in line and "failed" not in line
+    assert "failed" not in line
+    if missing:
+        assert "complete (pending methods" in line and all(m in line for m in missing), line
+    else:
+        assert "| complete" in line and "pending" not in line, line
     for name in TABLES + FIGURES:
         ln = next(ln for ln in index.splitlines() if ln.startswith(f"| {name} |"))
         assert "| complete" in ln and "incomplete" not in ln, ln
