@@ -31,6 +31,7 @@ SMALL = {
     "mp_dql": {"learning_starts": 20, "batch_size": 16},
     "morl": {"learning_starts": 20},
     "i_ddpg": {"learning_starts": 20},
+    "clppo_gic": {"n_steps": 16, "seq_len": 8, "batch_seqs": 4},
 }
 
 

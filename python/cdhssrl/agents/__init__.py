@@ -20,7 +20,7 @@
 - Baselines (docs/baselines.md): :mod:`.hea_ppo` (``hea_ppo``), :mod:`.imtcmo`
   (``imtcmo``), :mod:`.barriernet` (``barriernet``), :mod:`.ph_drl` (``ph_drl``),
   :mod:`.value_based` (``ddqn``, ``rlca``, ``apf_d3qnper``, ``apf_dqn``, ``mp_dql``),
-  :mod:`.morl` (``morl``), :mod:`.i_ddpg` (``i_ddpg``).
+  :mod:`.morl` (``morl``), :mod:`.i_ddpg` (``i_ddpg``), :mod:`.clppo_gic` (``clppo_gic``).
 
 See docs/agents.md.
 """
@@ -44,16 +44,17 @@ from .value_based import (APFD3QNPER, APFDQN, DDQN, MPDQL, RLCA, APFD3QNPERConfi
                           MPDQLConfig, RLCAConfig)
 from .morl import MORL, MORLConfig
 from .i_ddpg import IDDPG, IDDPGConfig
+from .clppo_gic import CLPPOGIC, CLPPOGICConfig, IntegralCompensator
 
 #: The baselines of issue #11 registered so far (docs/baselines.md).
 BASELINES = ("hea_ppo", "imtcmo", "barriernet", "ph_drl", "ddqn", "rlca", "apf_d3qnper", "apf_dqn", "mp_dql", "morl",
-             "i_ddpg")
+             "i_ddpg", "clppo_gic")
 
 __all__ = ["ABLATIONS", "ActionMaskInfo", "Agent", "APFD3QNPER", "APFD3QNPERConfig", "APFDQN", "APFDQNConfig",
-           "DDQN", "DDQNConfig", "IDDPG", "IDDPGConfig", "MORL", "MORLConfig", "MPDQL", "MPDQLConfig", "RLCA", "RLCAConfig", "AgentConfig", "available_agents", "BarrierNet",
+           "CLPPOGIC", "CLPPOGICConfig", "DDQN", "DDQNConfig", "IDDPG", "IDDPGConfig", "MORL", "MORLConfig", "MPDQL", "MPDQLConfig", "RLCA", "RLCAConfig", "AgentConfig", "available_agents", "BarrierNet",
            "BarrierNetConfig", "BASELINES", "capture_rng", "CDHSSRL", "CDHSSRLConfig", "DiscreteActions",
            "EnvFactory", "EpisodeTracker", "FlatAgent", "FlatConfig", "get_agent", "HEAPPO", "HEAPPOConfig",
-           "HSSP", "IMTCMO", "IMTCMOConfig", "LAND", "make_train_vec", "METHOD_CLASSES", "N_OPTIONS",
+           "HSSP", "IMTCMO", "IntegralCompensator", "IMTCMOConfig", "LAND", "make_train_vec", "METHOD_CLASSES", "N_OPTIONS",
            "NStepWriter", "OffPolicyConfig", "OptionTracker", "OptionTransition", "PHDRL", "PHDRLConfig",
            "ReferenceAgent", "ReferenceConfig", "register_agent", "restore_rng", "RowsInfo", "RowSource",
            "smdp_return", "StepBatch", "switching_loss", "termination_reason", "TRANSITION", "WATER"]

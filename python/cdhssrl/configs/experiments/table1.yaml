@@ -7,8 +7,8 @@ caption: "Test split of each benchmark; SSI and CTS on crossdomain only (the oth
 methods: [cdhssrl, reference, ippo, ddqn, hea_ppo, imtcmo, apf_dqn, i_ddpg, morl, rlca, apf_d3qnper, clppo_gic,
           barriernet, ph_drl, mp_dql]
 # the baselines of issue #11 (names from the issue) not registered yet (hea_ppo, imtcmo,
-# barriernet, ph_drl and the value-based ones are: docs/baselines.md)
-pending: [ippo, clppo_gic]
+# barriernet, ph_drl, clppo_gic and the value-based ones are: docs/baselines.md)
+pending: [ippo]
 benchmarks: [crossdomain, water, dynamic_water, land]
 tasks: [mixed]
 seeds: [0, 1, 2, 3, 4]
