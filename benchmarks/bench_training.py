@@ -43,12 +43,13 @@ def _ours(method: str, steps: int, learning_starts: int, dynamics: str, seed: in
     agent = get_agent(method)(cfg, make_env_factory(cfg), torch.device(device))
     agent.train_step()  # build and reset the environments outside the timed part
     s0 = agent.env_steps
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     agent.learn(s0 + steps)
-    wall = time.perf_counter() - t
-    sac = getattr(agent, "sac", None)  # the evolutionary planners count PPO updates of their hyper-heuristic
-    updates = int(sac.n_updates) if sac is not None else int(getattr(agent, "hh_updates", 0))
-    out = {"steps": agent.env_steps - s0, "wall_s": wall, "updates": updates,
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
+    sac = getattr(agent, "sac", None)
+    # (the evolutionary planners: PPO updates of their hyper-heuristic; clppo_gic: its PPO updates)
+    updates = int(sac.n_updates) if sac is not None else int(getattr(agent, "hh_updates", getattr(agent, "updates", 0)))
+    out = {"steps": agent.env_steps - s0, "wall_s": wall, "cpu_s": cpu, "updates": updates,
            "num_envs": int(agent.hp.num_envs)}
     agent.close()
     return out
@@ -108,8 +109,11 @@ def main() -> None:
         runs = [fn() for _ in range(args.repeats)]
         sps = [r["steps"] / r["wall_s"] for r in runs]
         rows.append({"name": name, "steps_per_s": statistics.median(sps), "runs": runs})
+        cpu = runs[-1].get("cpu_s")
+        per_cpu = f", {runs[-1]['steps'] / cpu:.0f} per CPU second" if cpu else ""
         print(f"{name:>14}: {statistics.median(sps):8.1f} env steps/s  ({runs[-1]['steps']} steps, "
-              f"{runs[-1]['updates']} updates, {runs[-1]['num_envs']} envs, {runs[-1]['wall_s']:.1f} s)", flush=True)
+              f"{runs[-1]['updates']} updates, {runs[-1]['num_envs']} envs, {runs[-1]['wall_s']:.1f} s{per_cpu})",
+              flush=True)
     ref = {r["name"]: r["steps_per_s"] for r in rows}
     print("\n| contender | env steps/s | x sb3-matched | x sb3-default |\n|---|---|---|---|")
     for r in rows:
