@@ -35,7 +35,8 @@ is PPO-IDC, Nonlinear Dynamics 2025; docs/baselines.md):
 - **What PPO learns on.** The Gaussian is over the policy's own output ``a``; its input is
   the observation plus the integrator state ``z`` (two values), so the closed loop is a
   function of what the policy sees. For ``|a_v| < 1`` the executed pre-clip command
-  ``raw = a + kp (clip(a) - u) + ... `` is affine in ``a`` with the constant Jacobian
+  ``raw = (a_v + kp_v (a_v - u) + z_v, a_w + kp_w e_psi + z_w)`` is affine in ``a`` (the
+  errors' other terms and ``z`` do not depend on it) with the constant Jacobian
   ``diag(1 + kp_v, 1)``: the PPO ratio over ``a`` equals the ratio over the executed
   (pre-clip) command, so PPO learns on the executed action (the clip is the
   environment's, as for any Box PPO).
