@@ -32,6 +32,7 @@ SMALL = {
     "morl": {"learning_starts": 20},
     "i_ddpg": {"learning_starts": 20},
     "ippo": {"n_steps": 16, "batch_seqs": 2, "n_epochs": 2},
+    "clppo_gic": {"n_steps": 16, "seq_len": 8, "batch_seqs": 4},
 }
 
 
