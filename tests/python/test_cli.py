@@ -90,8 +90,18 @@ def test_bad_input_is_a_clear_error(argv, needle, capsys, tmp_path) -> None:
 
 
 def test_demo_plans_trains_evaluates_and_reports(tmp_path, capsys) -> None:
+    from cdhssrl.training import load_config
+    from cdhssrl.training.runner import train
+
     out = tmp_path / "demo"
+    # a demo run of another version (here: another seed) in the demo's train folder is moved
+    # aside, not resumed into and not an error
+    old = load_config(None, method="cdhssrl", benchmark="crossdomain", task="mixed", preset="quick", seed=5,
+                      total_steps=32, dynamics="planar", out_dir=str(out / "train"), eval_every=10_000,
+                      checkpoint_every=16)
+    train(old, progress=False)
     assert main(["demo", "--out", str(out), "--steps", "300", "--episodes", "1"]) == 0
+    assert (out / "train.stale" / "last.pt").is_file()
     printed = capsys.readouterr().out
     for word in ("path length", "cost", "domain transitions", "planning time", "replan", "report.md"):
         assert word in printed

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -114,7 +115,20 @@ def run_demo(out_dir: str | os.PathLike[str] = "out/demo", seed: int = 0, steps:
     cfg = load_config(None, method="cdhssrl", benchmark="crossdomain", task="mixed", preset="quick", seed=seed,
                       total_steps=steps, dynamics="ode", out_dir=str(run_dir), eval_every=steps, eval_episodes=4,
                       checkpoint_every=max(1, steps // 4))
-    res = train(cfg, resume=True, progress=True, command=["cdhssrl", "demo", "--out", str(out), "--seed", str(seed)])
+    command = ["cdhssrl", "demo", "--out", str(out), "--seed", str(seed)]
+    try:
+        res = train(cfg, resume=True, progress=True, command=command)
+    except ValueError as e:
+        if "does not match this run" not in str(e):
+            raise
+        # a demo run of an older version (another observation layout or configuration):
+        # kept aside, not resumed, not deleted
+        stale = out / "train.stale"
+        if stale.exists():
+            shutil.rmtree(stale)
+        run_dir.rename(stale)
+        print(f"    {run_dir} was another version's run ({e}); moved to {stale}, starting a new run")
+        res = train(cfg, resume=True, progress=True, command=command)
     ckpt = res.best_checkpoint or res.last_checkpoint
     print(f"    {res.steps} steps in {res.wall_time:.0f} s -> {ckpt}")
 
