@@ -79,7 +79,7 @@ TEST(EnvCore, ObsLayoutNamesAndSizes) {
   const auto lay = EnvCore::obs_layout(p);
   const std::vector<std::string> names = {"lidar", "body_velocity", "attitude", "goal", "waypoints",
                                           "domain", "terrain", "mode", "current", "carrots", "path",
-                                          "domain_change"};
+                                          "domain_change", "rule_mode"};
   ASSERT_EQ(lay.size(), names.size());
   int total = 0;
   for (size_t i = 0; i < lay.size(); ++i) {
@@ -87,10 +87,10 @@ TEST(EnvCore, ObsLayoutNamesAndSizes) {
     total += lay[i].second;
   }
   EXPECT_EQ(total, p.obs_size());
-  EXPECT_EQ(total, 32 + 3 + 2 + 3 + 15 + 3 + 6 + 4 + 2 + 6 + 3 + 4);
+  EXPECT_EQ(total, 32 + 3 + 2 + 3 + 15 + 3 + 6 + 4 + 2 + 6 + 3 + 4 + 3);
   p.lidar_beams = 16;
   p.n_waypoints = 2;
-  EXPECT_EQ(p.obs_size(), 16 + 3 + 2 + 3 + 10 + 3 + 6 + 4 + 2 + 6 + 3 + 4);
+  EXPECT_EQ(p.obs_size(), 16 + 3 + 2 + 3 + 10 + 3 + 6 + 4 + 2 + 6 + 3 + 4 + 3);
 }
 
 TEST(EnvCore, ObservationValuesOnFlatLand) {
@@ -142,7 +142,12 @@ TEST(EnvCore, ObservationValuesOnFlatLand) {
   k = offset(p, "domain_change");  // all land: no change ahead, the remaining 10 m / 20 m
   EXPECT_FLOAT_EQ(obs[k], 0.5f);
   EXPECT_EQ(obs[k + 1] + obs[k + 2] + obs[k + 3], 0.0f);
-  EXPECT_EQ(k + 4, p.obs_size());
+  k = offset(p, "rule_mode");  // flat dry ground all round: the rule picks land mode
+  EXPECT_EQ(env.rule_mode(), 2);
+  EXPECT_EQ(obs[k], 0.0f);
+  EXPECT_EQ(obs[k + 1], 0.0f);
+  EXPECT_EQ(obs[k + 2], 1.0f);
+  EXPECT_EQ(k + 3, p.obs_size());
 }
 
 TEST(EnvCore, PlanFeaturesOffThePlan) {
