@@ -51,7 +51,7 @@ def test_registered_with_the_reference_sizes_and_quick_preset_keys():
 @pytest.mark.parametrize("bad, match", [
     ({"lstm_size": 64}, r"unknown key\(s\) \['lstm_size'\]"),
     ({"n_steps": 24}, r"agent.seq_len: 16 does not divide n_steps 24"),
-    ({"batch_seqs": 5}, r"agent.batch_seqs: 5 exceeds the 4 chunks"),
+    ({"batch_seqs": 5}, r"agent.batch_seqs: 5 exceeds the rollout.s 4 chunks"),
     ({"d_model": 30}, r"agent.n_heads: 4 does not divide d_model 30"),
     ({"gae_lambda": 1.5}, r"agent.gae_lambda"),
     ({"clip_range": 0.0}, r"agent.clip_range"),

@@ -57,10 +57,9 @@ import torch
 
 from ..rl import make_generator
 from ..rl.encoders import LidarCNN1d, SplitEncoder
-from ..rl.recurrent_ppo import RecurrentActorCritic, RecurrentRolloutBuffer, recurrent_ppo_update
-from .base import in_range
-from .collection import StepBatch
-from .flat import FlatAgent, FlatConfig
+from ..rl.recurrent_ppo import RecurrentActorCritic
+from .flat import FlatConfig
+from .recurrent_flat import RecurrentPPOAgent, RecurrentPPOConfig
 from .registry import register_agent
 
 __all__ = ["ANTI_WINDUP", "CLPPOGIC", "CLPPOGICConfig", "IntegralCompensator", "tracking_errors"]
@@ -134,17 +133,14 @@ class IntegralCompensator:
 
 
 @dataclasses.dataclass
-class CLPPOGICConfig(FlatConfig):
-    """FlatConfig plus the network, recurrent PPO and compensator settings.
+class CLPPOGICConfig(RecurrentPPOConfig):
+    """RecurrentPPOConfig (PPO, LSTM and heads) plus the lidar CNN and the compensator.
 
     Network: ``cnn_channels`` (one ``Conv1d`` each, ``cnn_kernel``, ``cnn_stride``,
-    circular padding), ``cnn_out`` features, ``lstm_hidden``, ``head_hidden`` (both heads),
-    ``log_std_init``. PPO: ``n_steps`` per member and rollout (``seq_len`` divides it),
-    ``batch_seqs`` chunks per minibatch, ``n_epochs``, ``lr``, ``clip_range``, ``ent_coef``,
-    ``vf_coef``, ``gae_lambda``, ``max_grad_norm``, ``target_kl`` (None: no early stop).
-    Compensator: ``kp_speed``, ``ki_speed``, ``kp_heading``, ``ki_heading`` (``ki`` per
-    second), ``anti_windup``, ``aw_gain`` (back-calculation, per second), ``z_max``,
-    ``carrot_index``, ``control_dt`` (the environment's 20 Hz step).
+    circular padding), ``cnn_out`` features. Compensator: ``kp_speed``, ``ki_speed``,
+    ``kp_heading``, ``ki_heading`` (``ki`` per second), ``anti_windup``, ``aw_gain``
+    (back-calculation, per second), ``z_max``, ``carrot_index``, ``control_dt`` (the
+    environment's 20 Hz step).
     """
 
     cnn_channels: tuple[int, ...] = (8, 16)
@@ -152,19 +148,7 @@ class CLPPOGICConfig(FlatConfig):
     cnn_stride: int = 2
     cnn_out: int = 32
     lstm_hidden: int = 64
-    head_hidden: tuple[int, ...] = (64,)
-    log_std_init: float = -0.5
-    n_steps: int = 128
-    seq_len: int = 16
     batch_seqs: int = 32
-    n_epochs: int = 10
-    lr: float = 3e-4
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    gae_lambda: float = 0.95
-    max_grad_norm: float = 0.5
-    target_kl: float | None = None
     kp_speed: float = 0.5
     ki_speed: float = 0.5
     kp_heading: float = 1.0
@@ -178,29 +162,18 @@ class CLPPOGICConfig(FlatConfig):
     def check(self) -> None:
         super().check()
         w = "agent"
-        for k in ("cnn_kernel", "cnn_stride", "cnn_out", "lstm_hidden", "n_steps", "seq_len", "batch_seqs",
-                  "n_epochs"):
+        for k in ("cnn_kernel", "cnn_stride", "cnn_out"):
             if getattr(self, k) < 1:
                 raise ValueError(f"{w}.{k}: expected an integer >= 1, got {getattr(self, k)!r}")
-        for k in ("cnn_channels", "head_hidden"):
-            v = getattr(self, k)
-            if not v or any(h < 1 for h in v):
-                raise ValueError(f"{w}.{k}: expected a non-empty list of positive integers, got {v!r}")
-        if self.n_steps % self.seq_len:
-            raise ValueError(f"{w}.seq_len: {self.seq_len} does not divide n_steps {self.n_steps}")
-        chunks = self.num_envs * self.n_steps // self.seq_len
-        if self.batch_seqs > chunks:
-            raise ValueError(f"{w}.batch_seqs: {self.batch_seqs} exceeds the rollout's {chunks} chunks "
-                             f"(num_envs x n_steps / seq_len)")
-        for k in ("lr", "clip_range", "max_grad_norm", "control_dt", "z_max"):
+        if not self.cnn_channels or any(h < 1 for h in self.cnn_channels):
+            raise ValueError(f"{w}.cnn_channels: expected a non-empty list of positive integers, "
+                             f"got {self.cnn_channels!r}")
+        for k in ("control_dt", "z_max"):
             if not getattr(self, k) > 0:
                 raise ValueError(f"{w}.{k}: expected a positive value, got {getattr(self, k)!r}")
-        for k in ("ent_coef", "vf_coef", "kp_speed", "ki_speed", "kp_heading", "ki_heading", "aw_gain"):
+        for k in ("kp_speed", "ki_speed", "kp_heading", "ki_heading", "aw_gain"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{w}.{k}: expected a value >= 0, got {getattr(self, k)!r}")
-        in_range(w, "gae_lambda", self.gae_lambda, 0.0, 1.0)
-        if self.target_kl is not None and not self.target_kl > 0:
-            raise ValueError(f"{w}.target_kl: expected null or a positive value, got {self.target_kl!r}")
         if self.anti_windup not in ANTI_WINDUP:
             raise ValueError(f"{w}.anti_windup: expected one of {', '.join(ANTI_WINDUP)}, got {self.anti_windup!r}")
         if self.carrot_index not in (0, 1, 2):
@@ -208,10 +181,7 @@ class CLPPOGICConfig(FlatConfig):
                              f"got {self.carrot_index!r}")
 
 
-_STATS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
-
-
-class CLPPOGIC(FlatAgent):
+class CLPPOGIC(RecurrentPPOAgent):
     """CLPPO-GIC on the flat scaffolding (module docstring)."""
 
     config_cls: ClassVar[type[FlatConfig]] = CLPPOGICConfig
@@ -230,20 +200,11 @@ class CLPPOGIC(FlatAgent):
         cnn = LidarCNN1d(lidar.stop - lidar.start, 1, channels=tuple(hp.cnn_channels), kernel_size=hp.cnn_kernel,
                          stride=hp.cnn_stride, out_dim=hp.cnn_out, generator=gen)
         enc = SplitEncoder(self.in_dim, (lidar.start, lidar.stop), cnn)
-        self.model = RecurrentActorCritic(self.in_dim, act_dim=2, lstm_hidden=hp.lstm_hidden,
-                                          hidden=tuple(hp.head_hidden), encoder=enc,
-                                          log_std_init=hp.log_std_init, generator=gen).to(device)
-        self.opt = torch.optim.Adam(self.model.parameters(), lr=hp.lr, eps=1e-5)
-        self.sample_gen = make_generator(self.seed + 43, device)
-        self.buffer = RecurrentRolloutBuffer(hp.n_steps, self.n, self.in_dim, (2,),
-                                             state_shape=self.model.state_shape, gamma=hp.gamma,
-                                             gae_lambda=hp.gae_lambda, device=device)
+        model = RecurrentActorCritic(self.in_dim, act_dim=2, lstm_hidden=hp.lstm_hidden,
+                                     hidden=tuple(hp.head_hidden), encoder=enc,
+                                     log_std_init=hp.log_std_init, generator=gen)
+        self.setup_ppo(model, self.in_dim, self.rng)
         self.comp = self.make_compensator(self.n)
-        self.updates = 0
-        self._lstm = self.model.initial_state(self.n, device)
-        self._starts = np.ones(self.n, np.float32)
-        self._pending: tuple[Any, ...] | None = None
-        self._ppo_stats = {k: math.nan for k in _STATS}
         self._err_w = np.zeros(2)
         self._sat_w = np.zeros(2)
 
@@ -260,68 +221,27 @@ class CLPPOGIC(FlatAgent):
         """The network's input: the observations ``(N, O)`` and the integral terms ``(N, 2)``."""
         return np.concatenate([np.asarray(obs, dtype=np.float32), np.asarray(z, dtype=np.float32)], 1)
 
-    def _t(self, x: np.ndarray) -> torch.Tensor:
-        return torch.as_tensor(np.asarray(x), dtype=torch.float32, device=self.device)
+    # ------------------------------------------------------------------ collection hooks
+    def net_input(self, obs: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        return self.policy_input(obs, self.comp.z if idx is None else self.comp.z[idx])
 
-    # ------------------------------------------------------------------ collection
-    def on_reset(self, obs: np.ndarray, infos: Mapping[str, Any]) -> None:
-        self.comp.reset()
-        self._lstm = self.model.initial_state(self.n, self.device)
-        self._starts = np.ones(self.n, np.float32)
-        self.buffer.reset()  # a rollout does not span a reset of all members
-
-    @torch.no_grad()
-    def act_batch(self, obs: np.ndarray, infos: Mapping[str, Any]) -> np.ndarray:
-        x = self.policy_input(obs, self.comp.z)
-        state = self._lstm
-        a, logp, v, new_state = self.model.step(self._t(x), state, self._t(self._starts), generator=self.sample_gen)
-        a_np = a.cpu().numpy()
-        err = self.errors(obs, a_np)
-        cmd = self.comp.command(a_np, err)
+    def executed(self, obs: np.ndarray, a: np.ndarray) -> np.ndarray:
+        err = self.errors(obs, a)
+        cmd = self.comp.command(a, err)
         self._err_w = 0.99 * self._err_w + 0.01 * np.abs(err).mean(0)
         self._sat_w = 0.99 * self._sat_w + 0.01 * self.comp.last_saturated.mean(0)
-        self._pending = (x, a_np, logp.cpu().numpy(), v.cpu().numpy(), state, self._starts, new_state)
         return cmd
 
-    def observe(self, step: StepBatch) -> dict[str, float]:
-        assert self._pending is not None
-        x, a, logp, v, state, starts, new_state = self._pending
-        done = step.done
-        trunc = step.truncated & ~step.terminated
-        fv = None
-        if trunc.any():  # bootstrap the time limit from the true last observation
-            idx = np.flatnonzero(trunc)
-            last = self.policy_input(step.real_next[idx], self.comp.z[idx])
-            sub = (new_state[0][:, idx], new_state[1][:, idx])
-            fv = np.zeros(self.n, np.float32)
-            with torch.no_grad():
-                fv[idx] = self.model.value(self._t(last), sub,
-                                           torch.zeros(len(idx), device=self.device)).cpu().numpy()
-        self.buffer.add(x, a, step.reward, done.astype(np.float32), v, logp, truncated=trunc, final_values=fv,
-                        episode_starts=starts, state=(state[0].cpu().numpy(), state[1].cpu().numpy()))
-        self.comp.reset(done)  # a new episode starts with a zero integral
-        self._lstm, self._starts = new_state, done.astype(np.float32)
-        if self.buffer.full:
-            self._update(step.next_obs)
-        out = {f"ppo_{k}": v for k, v in self._ppo_stats.items()}
-        out.update({"ppo_updates": float(self.updates), "err_speed": float(self._err_w[0]),
-                    "err_heading": float(self._err_w[1]), "sat_speed": float(self._sat_w[0]),
-                    "sat_heading": float(self._sat_w[1])})
-        return out
+    def on_reset(self, obs: np.ndarray, infos: Mapping[str, Any]) -> None:
+        self.comp.reset()
+        super().on_reset(obs, infos)
 
-    def _update(self, next_obs: np.ndarray) -> None:
-        hp = self.hp
-        with torch.no_grad():
-            last_v = self.model.value(self._t(self.policy_input(next_obs, self.comp.z)), self._lstm,
-                                      self._t(self._starts)).cpu().numpy()
-        self.buffer.compute_returns_and_advantages(last_v)
-        out = recurrent_ppo_update(self.model, self.opt, self.buffer, seq_len=hp.seq_len, batch_seqs=hp.batch_seqs,
-                                   clip=hp.clip_range, vf_coef=hp.vf_coef, ent_coef=hp.ent_coef,
-                                   max_grad_norm=hp.max_grad_norm, epochs=hp.n_epochs, target_kl=hp.target_kl,
-                                   generator=self.rng)
-        self.buffer.reset()
-        self.updates += 1
-        self._ppo_stats = {k: float(out.get(k, math.nan)) for k in _STATS}
+    def on_episode_ends(self, done: np.ndarray) -> None:
+        self.comp.reset(done)  # a new episode starts with a zero integral
+
+    def extra_stats(self) -> dict[str, float]:
+        return {"err_speed": float(self._err_w[0]), "err_heading": float(self._err_w[1]),
+                "sat_speed": float(self._sat_w[0]), "sat_heading": float(self._sat_w[1])}
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
@@ -330,37 +250,26 @@ class CLPPOGIC(FlatAgent):
         o = self.check_obs(obs)[None]
         H = self.model.state_shape
         if state is None:  # an episode's first step
-            h = np.zeros((H[0], 1, H[1]), np.float32)
-            c, z, start = h.copy(), np.zeros((1, 2)), 1.0
+            h = c = torch.zeros(H[0], 1, H[1], device=self.device)
+            z, start = np.zeros((1, 2)), 1.0
         else:
             try:
-                h, c, z = (np.asarray(s, dtype=np.float64) for s in state)
+                h, c, z = state
+                z = np.asarray(z, dtype=np.float64)
             except (TypeError, ValueError) as exc:
                 raise ValueError("state: expected None or the (h, c, z) returned by predict") from exc
-            if h.shape != (H[0], 1, H[1]) or c.shape != h.shape or z.shape != (1, 2):
-                raise ValueError(f"state: expected h, c of shape {(H[0], 1, H[1])} and z of shape (1, 2), "
-                                 f"got {h.shape}, {c.shape}, {z.shape}")
+            if z.shape != (1, 2):
+                raise ValueError(f"state: expected z of shape (1, 2), got {z.shape}")
+            h, c = self.check_lstm_state(h, c)
             start = 0.0
         x = self.policy_input(o, z)
-        a, _, _, (h2, c2) = self.model.step(self._t(x), (self._t(h), self._t(c)), self._t([start]),
+        a, _, _, (h2, c2) = self.model.step(self._t(x), (h, c), self._t([start]),
                                             deterministic=deterministic, generator=self.sample_gen)
         a_np = a.cpu().numpy()
         comp = self.make_compensator(1)
         comp.z[:] = z
         cmd = comp.command(a_np, self.errors(o, a_np))
         return cmd[0], (h2.cpu().numpy(), c2.cpu().numpy(), comp.z.copy())
-
-    # ------------------------------------------------------------------ state
-    def method_state(self) -> dict[str, Any]:
-        return {"model": self.model.state_dict(), "opt": self.opt.state_dict(), "updates": self.updates,
-                "sample": self.sample_gen.get_state()}
-
-    def load_method_state(self, state: Mapping[str, Any]) -> None:
-        self.model.load_state_dict(state["model"])
-        self.opt.load_state_dict(state["opt"])
-        self.updates = int(state["updates"])
-        self.sample_gen.set_state(state["sample"])
-        self.buffer.reset()  # a partial rollout is not kept across a resume
 
 
 register_agent("clppo_gic", CLPPOGIC, overwrite=True)
