@@ -32,7 +32,8 @@ def _cli(*args: str) -> list[str]:
     return [sys.executable, "-c", "import sys; from cdhssrl.cli import main; sys.exit(main())", *args]
 
 
-def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None) -> dict[str, Any]:
+def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None,
+            config: str | None = None) -> dict[str, Any]:
     run = out / method / f"seed{seed}"
     log = out / "logs" / f"{method}-seed{seed}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
@@ -43,6 +44,8 @@ def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None)
                        "quick", "--seed", str(seed), "--dynamics", "ode", "--out", str(run), "--quiet", "--resume")
             if steps is not None:
                 cmd += ["--steps", str(steps)]
+            if config is not None:
+                cmd += ["--config", config]
             subprocess.run(cmd, stdout=fh, stderr=subprocess.STDOUT, check=True)
             t_train = time.time() - t0
             res = json.loads((run / "results.json").read_text())
@@ -83,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--steps", type=int, default=None, help="override the preset's steps")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--config", default=None,
+                    help="a YAML file of TrainConfig keys over the quick preset (e.g. agent: {...})")
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--out", default="runs/quick")
     ap.add_argument("--report-only", action="store_true",
@@ -98,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         results = _finished(out, todo)
         todo = []
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futs = [pool.submit(run_one, m, s, out, args.episodes, args.steps) for m, s in todo]
+        futs = [pool.submit(run_one, m, s, out, args.episodes, args.steps, args.config) for m, s in todo]
         for f in futs:
             try:
                 r = f.result()

@@ -17,7 +17,9 @@ vector step:
 2. ``a_raw ~ pi_L(.|s, o)`` for all members in one forward pass (uniform during the first
    ``learning_starts`` env steps);
 3. execute ``{"mode": o, "command": Proj(a_raw)}``; the low-level reward is
-   ``r_L = reward_scale (r - risk_coef P(s, a_raw))`` (Eq. 19);
+   ``r_L = reward_scale (r - risk_coef P(s, a_raw) - cross_track_coef |e_ct(s')|)`` (Eq. 19;
+   the plan-keeping term ``e_ct``, the observation's clipped cross-track error, is an
+   extension, off by default);
 4. ``n_step``-step transitions per member (discount ``gamma^k``) go to one replay buffer,
    with the executed action ``a_safe`` (what the critic learns from), the option
    one-hots and the ``rows_kept`` rows nearest to binding at ``s``;
@@ -87,6 +89,9 @@ class CDHSSRLConfig(AgentConfig):
     # safety
     risk_coef: float = 1.0
     risk_tau: float = 0.5
+    # plan-keeping term (extension): minus cross_track_coef per step times the observation's
+    # |cross-track error| / cross_track_scale (clipped to 1: 2 m by default) at s'
+    cross_track_coef: float = 0.0
     lambda_safe: float = 1.0
     project_actor: bool = True
     correction_coef: float = 1.0
@@ -135,7 +140,7 @@ class CDHSSRLConfig(AgentConfig):
         positive(w, lr=self.lr, tau=self.tau, init_alpha=self.init_alpha, risk_tau=self.risk_tau,
                  lambda_safe=self.lambda_safe, hssp_lr=self.hssp_lr, hssp_clip=self.hssp_clip,
                  hssp_max_grad_norm=self.hssp_max_grad_norm, reward_scale=self.reward_scale)
-        for k in ("risk_coef", "correction_coef", "lambda_sw", "hssp_ent_coef", "hssp_vf_coef",
+        for k in ("risk_coef", "cross_track_coef", "correction_coef", "lambda_sw", "hssp_ent_coef", "hssp_vf_coef",
                   "deadlock_progress"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{w}.{k}: expected a value >= 0, got {getattr(self, k)!r}")
@@ -209,7 +214,12 @@ class CDHSSRL(Agent):
         self._venv: Any = None  # built at the first train_step (evaluation-only agents never need it)
         probe = env_factory("val")
         obs_dim = int(probe.observation_space.shape[0])
+        layout = dict(getattr(probe.unwrapped, "obs_layout", {}))
         probe.close()
+        if hp.cross_track_coef > 0 and "path" not in layout:
+            raise ValueError("agent.cross_track_coef: the observation has no 'path' field "
+                             f"(obs_layout: {', '.join(layout) or 'none'})")
+        self._path_col = layout["path"].start if "path" in layout else 0
         self.obs_dim = obs_dim
         hidden = tuple(hp.hidden_sizes)
         self.sac = SACLearner(obs_dim, 2, hidden=hidden, lr=hp.lr, tau=hp.tau, init_alpha=hp.init_alpha,
@@ -416,9 +426,10 @@ class CDHSSRL(Agent):
         risk = _field(infos, "risk", n)
         corr = _field(infos, "safety_correction", n)
         rows = infos.get("safety_rows")
-        r_low = hp.reward_scale * (np.asarray(rew, dtype=np.float64) - hp.risk_coef * risk)
         done = np.asarray(term) | np.asarray(trunc)
         real_next = real_next_obs(next_obs, done, infos)
+        r_low = hp.reward_scale * (np.asarray(rew, dtype=np.float64) - hp.risk_coef * risk
+                                   - hp.cross_track_coef * self._off_plan(real_next))
         # options
         next_cond = None
         if self.hssp is not None:
@@ -492,6 +503,14 @@ class CDHSSRL(Agent):
                 if want:
                     self._sac_stats = {k: float(s[k]) for k in _SAC_KEYS}
         return self._stats()
+
+    def _off_plan(self, obs: np.ndarray) -> np.ndarray:
+        """|cross-track error| / cross_track_scale per member, from the observation's
+        ``path`` field (already clipped to [-1, 1] by the environment); zeros when the
+        plan-keeping term is off."""
+        if self.hp.cross_track_coef == 0.0:
+            return np.zeros(len(obs))
+        return np.abs(np.asarray(obs, dtype=np.float64)[:, self._path_col])
 
     def _update(self, stats: bool) -> dict[str, torch.Tensor]:
         b = self.buffer.sample(self.hp.batch_size)
