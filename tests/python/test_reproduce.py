@@ -169,12 +169,12 @@ def test_dry_run_after_the_smoke_sweep_counts_every_run_done(smoke, capsys) -> N
 
 # ---------------------------------------------------------------------- the quick preset's size
 def _quick_trainings_by_hand() -> int:
-    """The quick preset's trainings, counted from the issue's tables: Table 1: cdhssrl on 4
-    benchmarks; Tables 2, 4, 5, Figure 9: a2_flat on crossdomain (cdhssrl's crossdomain run
-    shared); Table 3: a1, a3, a4, a5 (a2 shared); all at 3 seeds. Tables 6-7 at one seed:
-    cdhssrl per hyperparameter value, minus the value equal to the preset's default
-    (lambda_sw 5-1, lambda_safe 5-1, risk_coef 5-1, termination_threshold 4-1)."""
-    return 3 * (4 + 1 + 4) + 1 * (4 + 4 + 4 + 3)
+    """The quick preset's 300k-step trainings, counted from the issue's tables: Tables 2, 4,
+    5, Figure 9: cdhssrl and a2_flat on crossdomain; Table 3: a1, a3, a4, a5 (cdhssrl and a2
+    shared); all at 3 seeds. Tables 6-7 at one seed: cdhssrl per hyperparameter value, minus
+    the value equal to the preset's default (lambda_sw 5-1, lambda_safe 5-1, risk_coef 5-1,
+    termination_threshold 4-1). Table 1 (150k steps, one seed) is counted by the test."""
+    return 3 * (2 + 4) + 1 * (4 + 4 + 4 + 3)
 
 
 #: Methods that train for zero steps (evaluated only): the reference controller and IMTCMO
@@ -195,19 +195,28 @@ def test_quick_dry_run_lists_every_run_and_an_eta(tmp_path, capsys) -> None:
     assert q["agent"]["termination_threshold"] == 0.5
     ests = estimate("quick", out=tmp_path, code_version="vQ")
     trained = [e for e in ests if e.trained]
-    # plus Table 1's registered baselines that train, on its four benchmarks, 3 seeds
+    # Table 1 at quick: every learned method (cdhssrl and the registered baselines that train)
+    # on its four benchmarks, one seed, 150k steps; every other table 300k steps
     base = _registered_baselines()
-    assert len(trained) == _quick_trainings_by_hand() + 4 * 3 * len(set(base) - UNTRAINED)
-    # untrained: the reference controller (and untrained baselines) on Table 1's four benchmarks, 3 seeds
+    t1 = [e for e in trained if e.train_steps == 150_000]
+    assert sorted((e.plan.config["method"], e.plan.config["benchmark"], e.plan.seed) for e in t1) == \
+        sorted((m, b, 0) for m in ["cdhssrl", *sorted(set(base) - UNTRAINED)]
+               for b in ("crossdomain", "water", "dynamic_water", "land"))
+    rest = [e for e in trained if e.train_steps != 150_000]
+    assert len(rest) == _quick_trainings_by_hand()
+    assert all(e.state == "todo" and e.train_steps == 300_000 for e in rest)
+    # untrained: the reference controller (and untrained baselines) on Table 1's four
+    # benchmarks at seed 0, and the reference on crossdomain at 3 seeds for Tables 2, 4, 5
     untrained = ["reference", *sorted(set(base) & UNTRAINED)]
-    assert sorted((e.plan.config["method"], e.plan.config["benchmark"], e.plan.seed) for e in ests if not e.trained) == \
-        sorted((m, b, s) for m in untrained for b in ("crossdomain", "water", "dynamic_water", "land") for s in (0, 1, 2))
-    assert all(e.state == "todo" and e.train_steps == 600_000 for e in trained)
-    # the estimate of a training: overhead + 600k steps at the documented rate + its episodes
+    got = [(e.plan.config["method"], e.plan.config["benchmark"], e.plan.seed) for e in ests if not e.trained]
+    assert sorted(got) == sorted([(m, b, 0) for m in untrained
+                                  for b in ("crossdomain", "water", "dynamic_water", "land")]
+                                 + [("reference", "crossdomain", s) for s in (0, 1, 2)])
+    # the estimate of a training: overhead + its steps at the documented rate + its episodes
     r = RATES["quick"]
-    e0 = trained[0]
-    assert e0.seconds == pytest.approx(r["overhead_s"] + 600_000 / r["train_steps_per_s"]
-                                       + e0.episodes * r["eval_s_trained"])
+    for e0 in (t1[0], rest[0]):
+        assert e0.seconds == pytest.approx(r["overhead_s"] + e0.train_steps / r["train_steps_per_s"]
+                                           + e0.episodes * r["eval_s_trained"])
     assert main(["reproduce", "--preset", "quick", "--out", str(tmp_path), "--dry-run", "--workers", "2",
                  "--code-version", "vQ"]) == 0
     text = capsys.readouterr().out

@@ -19,6 +19,6 @@ presets:
           condition_values: {obstacle_density: [0.0, 0.04]}}
   # quick: sized with the other specs to about 8 hours on the 2-core machine (docs/experiments.md):
   # 3 seeds, 20 test episodes per run and condition
-  quick: {seeds: [0, 1, 2], test_episodes: 20}
+  quick: {seeds: [0, 1, 2], test_episodes: 20, train: {total_steps: 300000}}
   # paper: 5 seeds, 100 test episodes (the whole test split where it is smaller), a GPU when there is one
   paper: {seeds: [0, 1, 2, 3, 4], test_episodes: 100, device: auto}

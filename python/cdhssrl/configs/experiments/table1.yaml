@@ -22,7 +22,9 @@ presets:
   # test episode of at most 150 steps, planar dynamics; the values are not results
   smoke: {seeds: [0], test_episodes: 1, dynamics: planar, train: {total_steps: 200, eval_every: 200, eval_episodes: 1, env: {max_steps: 150}}}
   # quick: sized with the other specs to about 8 hours on the 2-core machine (docs/experiments.md):
-  # 3 seeds, 20 test episodes per run and condition
-  quick: {seeds: [0, 1, 2], test_episodes: 20}
+  # 14 learned methods x 4 benchmarks is 56 trainings, so here one seed and 150k env steps for
+  # every method alike (a quarter of the quick preset; the other tables train 300k), 20 test
+  # episodes; the 3-seed, 100-episode crossdomain comparison is docs/benchmarks.md's
+  quick: {seeds: [0], test_episodes: 20, train: {total_steps: 150000, eval_every: 50000}}
   # paper: 5 seeds, 100 test episodes (the whole test split where it is smaller), a GPU when there is one
   paper: {seeds: [0, 1, 2, 3, 4], test_episodes: 100, device: auto}

@@ -19,6 +19,6 @@ presets:
           condition_values: {risk_coef: [0.0, 4.0], termination_threshold: [0.3, 0.9]}}
   # quick: sized with the other specs to about 8 hours on the 2-core machine (docs/experiments.md):
   # one seed per value here (15 trainings; 3 seeds would be 45, two thirds of the sweep)
-  quick: {seeds: [0], test_episodes: 20}
+  quick: {seeds: [0], test_episodes: 20, train: {total_steps: 300000}}
   # paper: 5 seeds, 100 test episodes (the whole test split where it is smaller), a GPU when there is one
   paper: {seeds: [0, 1, 2, 3, 4], test_episodes: 100, device: auto}
