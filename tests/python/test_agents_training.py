@@ -90,6 +90,27 @@ def test_nstep_transitions_fold_rewards_and_discounts():
     assert m.buffer.terminated[: 12 * n].sum() == 0  # a time limit is not a termination
 
 
+def test_plan_keeping_term_lowers_the_reward_by_the_cross_track_error():
+    """cross_track_coef subtracts coef x |cross-track| / scale (the observation's path field,
+    at s') per step; the rest of the reward is unchanged (same seed: same random actions)."""
+    kw = dict(env={"max_steps": 40}, n_step=1, risk_coef=0.0, random_start=0.0, learning_starts=10_000,
+              reward_scale=2.0)
+    _, plain = build("a2_flat", **kw)
+    _, kept = build("a2_flat", cross_track_coef=0.5, **kw)
+    for _ in range(30):
+        plain.train_step()
+        kept.train_step()
+    k = len(plain.buffer)
+    assert k == len(kept.buffer) == 30 * plain.n
+    np.testing.assert_array_equal(plain.buffer.next_obs[:k], kept.buffer.next_obs[:k])
+    col = kept.venv.unwrapped.obs_layout["path"].start
+    off = np.abs(kept.buffer.next_obs[:k, col].astype(np.float64))
+    assert off.max() > 0.01  # random driving leaves the plan (by 2 cm or more here)
+    np.testing.assert_allclose(kept.buffer.rewards[:k], plain.buffer.rewards[:k] - 2.0 * 0.5 * off, atol=1e-5)
+    with pytest.raises(ValueError, match="cross_track_coef"):
+        CDHSSRLConfig.from_mapping({"cross_track_coef": -0.1})
+
+
 def test_low_level_reward_options_and_updates():
     _, m = build("cdhssrl", env={"max_steps": 30}, hssp_batch=4, hssp_minibatch=4, random_start=0.0)
     stats = {}

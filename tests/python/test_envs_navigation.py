@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -49,3 +51,33 @@ def test_lidar_observation_equals_the_reference_scan(benchmark: str) -> None:
             np.testing.assert_array_equal(core.ranges, ref)
             if terminated or truncated:
                 break
+
+
+def _start_heading_error(env: NavigationEnv, info: dict) -> float:
+    """The start yaw minus the heading from the start to the plan's third vertex after it."""
+    x, y, yaw = info["pose"]
+    plan = env.plan_xy
+    first = plan[min(3, len(plan) - 1)]
+    want = math.atan2(first[1] - y, first[0] - x)
+    return (yaw - want + math.pi) % (2 * math.pi) - math.pi
+
+
+def test_random_start_faces_the_plan_unless_given_a_heading_spread() -> None:
+    straight = NavigationEnv("crossdomain", task="mixed", split="train", random_start=1.0)
+    spread = NavigationEnv("crossdomain", task="mixed", split="train", random_start=1.0, random_start_yaw=math.pi)
+    real = NavigationEnv("crossdomain", task="mixed", split="train", random_start_yaw=math.pi)
+    errs_straight, errs_spread = [], []
+    for seed in range(12):
+        _, info = straight.reset(seed=seed)
+        assert info["random_start"]
+        errs_straight.append(abs(_start_heading_error(straight, info)))
+        _, info = spread.reset(seed=seed)
+        assert info["random_start"]
+        errs_spread.append(abs(_start_heading_error(spread, info)))
+        _, info = real.reset(seed=seed)  # no random start: the real start faces the plan
+        assert not info["random_start"] and abs(_start_heading_error(real, info)) < 1e-6
+    assert max(errs_straight) < 1e-6
+    assert max(errs_spread) > 1.0 and np.mean(errs_spread) > 0.5  # uniform on [-pi, pi]: mean |e| pi/2
+    for bad in (-0.1, 4.0, True, "pi"):
+        with pytest.raises(ValueError, match="random_start_yaw"):
+            NavigationEnv("crossdomain", random_start_yaw=bad)

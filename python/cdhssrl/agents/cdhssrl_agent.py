@@ -73,6 +73,7 @@ class CDHSSRLConfig(AgentConfig):
     env_threads: int = 1
     train_max_steps: int | None = 1500
     random_start: float = 0.5
+    random_start_yaw: float = 0.0  # rad: a random start's heading spread (NavigationEnv)
     # horizon and returns
     gamma: float = 0.995
     n_step: int = 3
@@ -146,6 +147,7 @@ class CDHSSRLConfig(AgentConfig):
                 raise ValueError(f"{w}.{k}: expected a value >= 0, got {getattr(self, k)!r}")
         for k in ("gamma", "random_start", "collapse_fraction", "tau"):
             in_range(w, k, getattr(self, k), 0.0, 1.0)
+        in_range(w, "random_start_yaw", self.random_start_yaw, 0.0, math.pi)
         check_threshold(self.termination_threshold)
         for k in ("hidden_sizes", "hssp_hidden_sizes"):
             v = getattr(self, k)
@@ -279,7 +281,8 @@ class CDHSSRL(Agent):
     def _make_train_env(self) -> Any:
         hp = self.hp
         return make_train_vec(self.config, self.n, threads=hp.env_threads, train_max_steps=hp.train_max_steps,
-                              random_start=hp.random_start, projection=bool(self.flags["projection"]), wrap=True,
+                              random_start=hp.random_start, random_start_yaw=hp.random_start_yaw,
+                              projection=bool(self.flags["projection"]), wrap=True,
                               lambda_safe=hp.lambda_safe, rows_kept=self.rows_kept,
                               risk_tau=hp.risk_tau if hp.risk_coef > 0 else None)
 

@@ -65,7 +65,7 @@ class StepBatch:
 
 
 def make_train_vec(config: Any, num_envs: int, *, threads: int = 1, train_max_steps: int | None = None,
-                   random_start: float = 0.0, projection: bool = False, wrap: bool | None = None,
+                   random_start: float = 0.0, random_start_yaw: float = 0.0, projection: bool = False, wrap: bool | None = None,
                    lambda_safe: float = 1.0, rows_kept: int = 0, risk_tau: float | None = None) -> Any:
     """The training vector environment of a run (see the module docstring).
 
@@ -76,6 +76,8 @@ def make_train_vec(config: Any, num_envs: int, *, threads: int = 1, train_max_st
             ``env.max_steps`` (None: the run's limit).
         random_start: the probability of a random start along the plan, unless the run's
             ``env`` section sets it.
+        random_start_yaw: a random start's heading spread (rad), unless the run's ``env``
+            section sets it.
         projection: execute the safety projection of the commands (``SafetyProjectionVec``).
         wrap: wrap in ``SafetyProjectionVec`` (default: ``projection``); with
             ``projection=False`` it passes the commands through, still reporting rows and risk.
@@ -88,6 +90,8 @@ def make_train_vec(config: Any, num_envs: int, *, threads: int = 1, train_max_st
     if train_max_steps is not None:  # the shorter of the two limits
         kw["max_steps"] = min(int(train_max_steps), int(kw.get("max_steps") or train_max_steps))
     kw.setdefault("random_start", float(random_start))
+    if random_start_yaw:
+        kw.setdefault("random_start_yaw", float(random_start_yaw))
     venv = make_vec(config.benchmark, int(num_envs), threads=int(threads), split="train", **kw)
     if not (projection if wrap is None else wrap):
         return venv

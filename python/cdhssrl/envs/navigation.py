@@ -129,6 +129,10 @@ class NavigationEnv(gym.Env):
             there) instead of the episode's start, and replans from there; for training,
             so that the shore and the later transitions are seen early. The info of such
             a reset has ``random_start=True``. Evaluation should keep 0 (the real start).
+        random_start_yaw: (rad, in [0, pi], default 0) a random start's heading is the
+            plan's plus a uniform draw from ``[-random_start_yaw, random_start_yaw]`` (pi:
+            any heading), so that training also sees the robot facing a shore, an obstacle
+            or away from the plan; the real start always faces along the plan.
         render_mode: ``None`` or ``"rgb_array"``.
         **params: any :class:`EnvParams` field (reward weights, lidar, ...).
 
@@ -162,6 +166,7 @@ class NavigationEnv(gym.Env):
         planner: str = "dstar",
         greedy_horizon: int = 30,
         random_start: float = 0.0,
+        random_start_yaw: float = 0.0,
         waterscenes_root: str | None = None,
         mvtd_root: str | None = None,
         render_mode: str | None = None,
@@ -184,6 +189,9 @@ class NavigationEnv(gym.Env):
         if isinstance(random_start, bool) or not isinstance(random_start, (int, float)) \
                 or not 0.0 <= float(random_start) <= 1.0:
             raise ValueError(f"random_start: expected a probability in [0, 1], got {random_start!r}")
+        if isinstance(random_start_yaw, bool) or not isinstance(random_start_yaw, (int, float)) \
+                or not 0.0 <= float(random_start_yaw) <= math.pi:
+            raise ValueError(f"random_start_yaw: expected an angle in [0, pi] rad, got {random_start_yaw!r}")
         if split not in SPLITS:
             raise ValueError(f"split: expected one of {', '.join(SPLITS)}, got {split!r}")
         world = parse_world(world, benchmark)  # loads and checks a user's world (ValueError naming the file)
@@ -218,6 +226,7 @@ class NavigationEnv(gym.Env):
         self.planner = planner
         self.greedy_horizon = int(greedy_horizon)
         self.random_start = float(random_start)
+        self.random_start_yaw = float(random_start_yaw)
         self._world_opts = WorldOptions(
             benchmark, task, world, tuple(size or DEFAULT_SIZE[benchmark] or (0, 0)), float(resolution),
             obstacle_density, int(vessels), (float(vessel_speed[0]), float(vessel_speed[1])),
@@ -387,6 +396,8 @@ class NavigationEnv(gym.Env):
             random_start = True
         first = self._plan_xy[min(3, len(self._plan_xy) - 1)] if self._plan_xy is not None else spec.goal
         yaw = math.atan2(first[1] - start[1], first[0] - start[0])
+        if random_start and self.random_start_yaw > 0.0:
+            yaw += float(self.np_random.uniform(-self.random_start_yaw, self.random_start_yaw))
         mode = start_mode(spec.costmap, start)
         self._episode_seed = int(self.np_random.integers(2**63 - 1))
         core.reset(start[0], start[1], yaw, mode, spec.goal[0], spec.goal[1], self._episode_seed, self._obs)
