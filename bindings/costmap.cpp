@@ -18,6 +18,10 @@ void register_costmap(py::module_& m) {
       .def_readwrite("robot_radius", &CostMapParams::robot_radius, "radius (m) within which cells are lethal (the hull's circumscribed radius)")
       .def_readwrite("inflation_radius", &CostMapParams::inflation_radius, "Nav2 inflation radius (m)")
       .def_readwrite("cost_scaling_factor", &CostMapParams::cost_scaling_factor, "Nav2 decay rate (1/m)")
+      .def_readwrite("slope_inflation_radius", &CostMapParams::slope_inflation_radius,
+                     "inflation radius around lethal-slope cells (m; 0 = off)")
+      .def_readwrite("slope_scaling_factor", &CostMapParams::slope_scaling_factor,
+                     "decay rate of the lethal-slope inflation (1/m)")
       .def_readwrite("traction_ref", &CostMapParams::traction_ref, "mu - f_r at which F = 0")
       .def_property(
           "modes",

@@ -34,6 +34,8 @@ void CostMapParams::validate() const {
   if (inflation_radius < robot_radius)
     bad_argument("inflation_radius", "must be at least robot_radius");
   pos("cost_scaling_factor", cost_scaling_factor);
+  nonneg("slope_inflation_radius", slope_inflation_radius);
+  pos("slope_scaling_factor", slope_scaling_factor);
   pos("traction_ref", traction_ref);
   RobotParams rp;
   rp.modes = modes;
@@ -46,7 +48,7 @@ CostMap::CostMap(const Terrain& terrain, const CostMapParams& params)
   const auto& g = terrain_.geometry();
   D_ = S_ = F_ = O_ = G_ = GridD::Zero(g.ny, g.nx);
   dist_ = GridD::Constant(g.ny, g.nx, params_.inflation_radius);
-  lethal_ = reasons_ = domain_ = GridU8::Zero(g.ny, g.nx);
+  lethal_ = reasons_ = domain_ = slope_lethal_ = GridU8::Zero(g.ny, g.nx);
   recompute(0, g.ny, 0, g.nx, false);
 }
 
@@ -101,6 +103,31 @@ std::vector<int> CostMap::recompute(int iy0, int iy1, int ix0, int ix1, bool col
   compute_distance(iy0, iy1, ix0, ix1);
   const auto& p = params_;
   const auto& mats = material_table();
+  // Lethal-slope flags of the region first (a cell's own ground decides them), then the
+  // distance of each cell of the region to the nearest flagged cell within
+  // slope_inflation_radius (flags outside the region are unchanged and stored).
+  for (int y = iy0; y < iy1; ++y)
+    for (int x = ix0; x < ix1; ++x) {
+      const double depth = terrain_.depth_at(y, x);
+      std::uint8_t f = 0;
+      if (depth < p.float_depth) {
+        const Material& m = mats[terrain_.materials()(y, x)];
+        f = terrain_.slope_at(y, x) >= climbable_slope(m, depth, p.modes) ? 1 : 0;
+      }
+      slope_lethal_(y, x) = f;
+    }
+  const int RS = p.slope_inflation_radius > 0.0 ? static_cast<int>(std::ceil(p.slope_inflation_radius / g.resolution)) : -1;
+  auto slope_inflation = [&](int y, int x) {
+    if (RS < 0) return 0.0;
+    int best = std::numeric_limits<int>::max();
+    for (int oy = std::max(0, y - RS); oy < std::min(g.ny, y + RS + 1); ++oy)
+      for (int ox = std::max(0, x - RS); ox < std::min(g.nx, x + RS + 1); ++ox)
+        if (slope_lethal_(oy, ox)) best = std::min(best, (oy - y) * (oy - y) + (ox - x) * (ox - x));
+    if (best == std::numeric_limits<int>::max()) return 0.0;
+    const double d = std::sqrt(double(best)) * g.resolution;
+    if (d >= p.slope_inflation_radius) return 0.0;
+    return d <= p.robot_radius ? 1.0 : std::exp(-p.slope_scaling_factor * (d - p.robot_radius));
+  };
   const auto& obs = terrain_.obstacles();
   for (int y = iy0; y < iy1; ++y) {
     for (int x = ix0; x < ix1; ++x) {
@@ -142,6 +169,7 @@ std::vector<int> CostMap::recompute(int iy0, int iy1, int ix0, int ix1, bool col
       } else {
         O = 0.0;
       }
+      if (!(reason & kLethalSlope)) O = std::max(O, slope_inflation(y, x));
       const double G = p.alpha * D + p.beta * S + p.delta * F + p.eta * O;
       const std::uint8_t leth = reason ? 1 : 0;
       if (collect && (G != G_(y, x) || leth != lethal_(y, x))) changed.push_back(g.index(y, x));
@@ -179,7 +207,10 @@ std::vector<int> CostMap::set_obstacles(const std::vector<int>& cells, std::uint
 
 std::vector<int> CostMap::set_water_level(int iy0, int iy1, int ix0, int ix1, double level) {
   terrain_.set_water_surface(iy0, iy1, ix0, ix1, level);  // validates
-  const int B = static_cast<int>(std::ceil(params_.shore_band / terrain_.geometry().resolution));
+  const double res = terrain_.geometry().resolution;
+  // the shore band around the change, and the lethal-slope inflation around that
+  const int B = static_cast<int>(std::ceil(params_.shore_band / res)) +
+                static_cast<int>(std::ceil(params_.slope_inflation_radius / res));
   return recompute(iy0 - B, iy1 + B, ix0 - B, ix1 + B, true);
 }
 

@@ -35,9 +35,11 @@ def make_params(**overrides: Any) -> CostMapParams:
         if key not in _PARAM_NAMES:
             raise TypeError(f"unknown cost-map parameter {key!r}; known: {', '.join(_PARAM_NAMES)}")
         try:
-            setattr(params, key, float(value))
+            # modes: the robot's three ModeConfig (kept as given); every other field a number
+            setattr(params, key, list(value) if key == "modes" else float(value))
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{key}: expected a number, got {value!r}") from exc
+            raise ValueError(f"{key}: expected {'three ModeConfig' if key == 'modes' else 'a number'}, "
+                             f"got {value!r}") from exc
     params.validate()
     return params
 

@@ -31,6 +31,14 @@ struct CostMapParams {
   double robot_radius = 0.33;
   double inflation_radius = 0.55;   ///< Nav2 default inflation radius (m)
   double cost_scaling_factor = 10.0;///< Nav2 default exponential decay rate k (1/m)
+  /// Inflation of lethal-slope cells (m; 0 = off, the default): cells within this centre
+  /// distance d of a cell no mode climbs get O >= exp(-slope_scaling_factor (d -
+  /// robot_radius)), Nav2's law as around obstacles, so that plans keep off the banks'
+  /// lethal cells. On a bank a tracked hull cannot turn (SafetyParams::turn_grip), so a
+  /// plan one cell from a lethal cell pins a follower whose heading is a few degrees off
+  /// (docs/benchmarks.md, issue #9).
+  double slope_inflation_radius = 0.0;
+  double slope_scaling_factor = 3.0;  ///< decay rate k of the lethal-slope inflation (1/m)
   double traction_ref = 0.82;  ///< mu - f_r of the best material (asphalt): F = 0 there
   /// The robot's modes (RobotParams::modes of the preset): a cell's climbable slope is
   /// the best mode's, atan(max_k mu eta_k - f_r) (climbable_slope).
@@ -62,7 +70,9 @@ double climbable_slope(const Material& m, double depth, const std::array<ModeCon
 ///    0 when floating.
 ///  - F = clamp(1 - (mu - f_r) / traction_ref, 0, 1) on the ground; 0 when floating.
 ///  - O = 1 within robot_radius r of an obstacle cell (lethal), exp(-k (d - r))
-///    for r < d <= inflation_radius (Nav2's inflation law scaled to [0, 1]), else 0.
+///    for r < d <= inflation_radius (Nav2's inflation law scaled to [0, 1]), else 0;
+///    with slope_inflation_radius > 0, the larger of that and exp(-k_s (d_s - r)) for a
+///    cell at d_s < slope_inflation_radius from a lethal-slope cell.
 ///
 /// Thread safety: const methods may run concurrently; updates may not.
 class CostMap {
@@ -118,6 +128,7 @@ class CostMap {
   CostMapParams params_;
   GridD D_, S_, F_, O_, G_, dist_;
   GridU8 lethal_, reasons_, domain_;
+  GridU8 slope_lethal_;  ///< cells no mode climbs (the S layer's lethal cells)
   int last_update_cells_ = 0;
 };
 

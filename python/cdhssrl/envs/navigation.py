@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import _core
-from ..costmap import build_cost_map
+from ..costmap import build_cost_map, make_params
 from ..episodes import EpisodeLog
 from ..planning import DStarLite, extract_waypoints
 from ..sim import RobotParams, SimConfig
@@ -129,6 +129,13 @@ class NavigationEnv(gym.Env):
             there) instead of the episode's start, and replans from there; for training,
             so that the shore and the later transitions are seen early. The info of such
             a reset has ``random_start=True``. Evaluation should keep 0 (the real start).
+        plan_costmap: ``CostMapParams`` fields (a mapping; default None: the episode's
+            own map) for a copy of the episode's cost map that the plan, its waypoints and
+            the progress reward are made on, e.g. ``{"slope_inflation_radius": 1.5}`` to
+            keep plans off the banks' lethal cells or a wider ``inflation_radius``. Fields
+            that change which cells are lethal or their domains (the weights of G and the
+            inflation laws do not) are refused: the world, its lethal cells and domains
+            stay the episode's.
         random_start_yaw: (rad, in [0, pi], default 0) a random start's heading is the
             plan's plus a uniform draw from ``[-random_start_yaw, random_start_yaw]`` (pi:
             any heading), so that training also sees the robot facing a shore, an obstacle
@@ -167,6 +174,7 @@ class NavigationEnv(gym.Env):
         greedy_horizon: int = 30,
         random_start: float = 0.0,
         random_start_yaw: float = 0.0,
+        plan_costmap: Mapping[str, Any] | None = None,
         waterscenes_root: str | None = None,
         mvtd_root: str | None = None,
         render_mode: str | None = None,
@@ -189,6 +197,7 @@ class NavigationEnv(gym.Env):
         if isinstance(random_start, bool) or not isinstance(random_start, (int, float)) \
                 or not 0.0 <= float(random_start) <= 1.0:
             raise ValueError(f"random_start: expected a probability in [0, 1], got {random_start!r}")
+        self._plan_params = _plan_params(plan_costmap)
         if isinstance(random_start_yaw, bool) or not isinstance(random_start_yaw, (int, float)) \
                 or not 0.0 <= float(random_start_yaw) <= math.pi:
             raise ValueError(f"random_start_yaw: expected an angle in [0, pi] rad, got {random_start_yaw!r}")
@@ -285,6 +294,12 @@ class NavigationEnv(gym.Env):
             k += size
         return out
 
+    def _planning_map(self, spec: EpisodeSpec) -> EpisodeSpec:
+        """The episode with the cost map of ``plan_costmap`` (built on the cached map's own
+        terrain, border walls included; the cached spec stays as it is)."""
+        cm = spec.costmap
+        return dataclasses.replace(spec, costmap=build_cost_map(cm.terrain, cm.params, **self._plan_params))
+
     def _make_core(self, spec: EpisodeSpec) -> Any:
         key = (id(spec.terrain), spec.episode, self._params.max_steps)
         if self._core is None or self._core_key != key:
@@ -373,6 +388,8 @@ class NavigationEnv(gym.Env):
         else:
             episode = int(self._ids[int(self.np_random.integers(len(self._ids)))])
         spec = episode_spec(self._world_opts, episode)
+        if self._plan_params:
+            spec = self._planning_map(spec)
         self.spec_ = spec
         self._private_costmap = False
         self._params.max_steps = self._episode_max_steps(spec)
@@ -561,6 +578,33 @@ class NavigationEnv(gym.Env):
             self._planner.move_start((st.x, st.y))
         self._set_plan((st.x, st.y))
         return int(changed.size)
+
+
+#: CostMapParams fields plan_costmap may set: weights and inflation laws, which change the
+#: plan but not which cells are lethal or their domains.
+PLAN_COSTMAP_FIELDS = ("alpha", "beta", "delta", "eta", "inflation_radius", "cost_scaling_factor",
+                       "slope_inflation_radius", "slope_scaling_factor", "deep_decay", "traction_ref")
+
+
+def _plan_params(plan_costmap: Any) -> dict[str, float]:
+    """Checked ``plan_costmap`` overrides (ValueError naming the argument and the field)."""
+    if plan_costmap is None:
+        return {}
+    if not isinstance(plan_costmap, Mapping):
+        raise ValueError(f"plan_costmap: expected a mapping of cost-map fields, got {type(plan_costmap).__name__}")
+    out: dict[str, float] = {}
+    for k, v in plan_costmap.items():
+        if k not in PLAN_COSTMAP_FIELDS:
+            raise ValueError(f"plan_costmap: {k!r} cannot be set for planning; expected one of "
+                             f"{', '.join(PLAN_COSTMAP_FIELDS)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"plan_costmap.{k}: expected a finite number, got {v!r}")
+        out[k] = float(v)
+    try:
+        make_params(**out)
+    except ValueError as exc:
+        raise ValueError(f"plan_costmap: {exc}") from exc
+    return out
 
 
 def greedy_path(costmap: Any, start: Sequence[float], goal: Sequence[float], horizon: int) -> np.ndarray:
