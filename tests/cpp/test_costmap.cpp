@@ -155,8 +155,9 @@ TEST(CostMap, RejectsBadParams) {
 }
 
 // A local update must give exactly the layers of a fresh build of the updated terrain,
-// touch only a bounded window, and report exactly the cells whose cost changed.
-TEST(CostMap, LocalUpdatesMatchFullRebuild) {
+// touch only a bounded window, and report exactly the cells whose cost changed (with and
+// without the lethal-slope inflation, whose reach widens the window).
+static void check_local_updates(double slope_inflation_radius) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const int n = 60;
@@ -166,7 +167,11 @@ TEST(CostMap, LocalUpdatesMatchFullRebuild) {
       e(iy, ix) = 0.6 * std::sin(ix * 0.15) + 0.4 * std::cos(iy * 0.11) + 0.05 * u(rng);
   GridU8 mats(n, n);
   for (int i = 0; i < n * n; ++i) mats.data()[i] = static_cast<std::uint8_t>(rng() % 8);
-  CostMap cm(Terrain(e, 0.2, 0, 0, 0.1, mats));
+  CostMapParams params;
+  params.slope_inflation_radius = slope_inflation_radius;
+  CostMap cm(Terrain(e, 0.2, 0, 0, 0.1, mats), params);
+  const int RS = static_cast<int>(std::ceil(slope_inflation_radius / 0.2));
+  int slope_lethal = 0;
   for (int step = 0; step < 20; ++step) {
     const GridD G_before = cm.fused();
     const GridU8 L_before = cm.lethal();
@@ -180,7 +185,7 @@ TEST(CostMap, LocalUpdatesMatchFullRebuild) {
     } else {
       const int y0 = rng() % (n - 10), x0 = rng() % (n - 10);
       changed = cm.set_water_level(y0, y0 + 10, x0, x0 + 10, 0.1 + 0.5 * u(rng));
-      EXPECT_LE(cm.last_update_cells(), (10 + 2 * 5) * (10 + 2 * 5));
+      EXPECT_LE(cm.last_update_cells(), (10 + 2 * (5 + RS)) * (10 + 2 * (5 + RS)));
     }
     CostMap fresh(cm.terrain(), cm.params());
     EXPECT_TRUE(fresh.fused() == cm.fused()) << "step " << step;
@@ -192,7 +197,55 @@ TEST(CostMap, LocalUpdatesMatchFullRebuild) {
         expect.push_back(i);
     std::sort(changed.begin(), changed.end());
     EXPECT_EQ(changed, expect) << "step " << step;
+    for (int i = 0; i < n * n; ++i) slope_lethal += (cm.lethal_reasons().data()[i] & kLethalSlope) ? 1 : 0;
   }
+  EXPECT_GT(slope_lethal, 0);  // the terrain has lethal slopes for the inflation to act on
+}
+
+TEST(CostMap, LocalUpdatesMatchFullRebuild) { check_local_updates(0.0); }
+
+TEST(CostMap, LocalUpdatesMatchFullRebuildWithSlopeInflation) { check_local_updates(0.6); }
+
+// Cells near a lethal slope get Nav2's law from the nearest lethal-slope cell centre (off
+// by default); the lethal cells themselves do not change.
+TEST(CostMap, SlopeInflationFollowsNav2LawAroundLethalSlopes) {
+  const int n = 16;
+  const double res = 0.25, deg = 30.0;  // sand climbs 23.3 deg at most
+  GridD e(n, n);
+  for (int iy = 0; iy < n; ++iy)
+    for (int ix = 0; ix < n; ++ix) e(iy, ix) = 5.0 + (ix < 4 ? std::tan(deg * M_PI / 180.0) * res * ix : std::tan(deg * M_PI / 180.0) * res * 3);
+  const Terrain t(e, res, 0, 0, 0.0, GridU8::Constant(n, n, uint8_t(MaterialId::Sand)));
+  const CostMap plain(t);
+  CostMapParams p;
+  p.slope_inflation_radius = 1.0;
+  p.slope_scaling_factor = 3.0;
+  const CostMap infl(t, p);
+  EXPECT_TRUE(plain.lethal() == infl.lethal());
+  std::vector<std::pair<int, int>> lethal;
+  for (int iy = 0; iy < n; ++iy)
+    for (int ix = 0; ix < n; ++ix)
+      if (plain.lethal_reasons()(iy, ix) & kLethalSlope) lethal.emplace_back(iy, ix);
+  ASSERT_FALSE(lethal.empty());
+  int inflated = 0;
+  for (int iy = 0; iy < n; ++iy)
+    for (int ix = 0; ix < n; ++ix) {
+      if (plain.lethal()(iy, ix)) continue;
+      EXPECT_EQ(plain.obstacle_cost()(iy, ix), 0.0);  // off by default
+      double d = 1e9;
+      for (const auto& c : lethal) d = std::min(d, res * std::hypot(double(c.first - iy), double(c.second - ix)));
+      const double want = d >= p.slope_inflation_radius ? 0.0
+                          : d <= p.robot_radius        ? 1.0
+                                                       : std::exp(-p.slope_scaling_factor * (d - p.robot_radius));
+      EXPECT_NEAR(infl.obstacle_cost()(iy, ix), want, 1e-12) << iy << "," << ix;
+      EXPECT_NEAR(infl.fused()(iy, ix), plain.fused()(iy, ix) + p.eta * want, 1e-12) << iy << "," << ix;
+      inflated += want > 0.0 ? 1 : 0;
+    }
+  EXPECT_GT(inflated, n);  // at least a column's worth of cells beside the bank
+  p.slope_inflation_radius = -0.5;
+  EXPECT_THROW(CostMap(t, p), std::invalid_argument);
+  p.slope_inflation_radius = 1.0;
+  p.slope_scaling_factor = 0.0;
+  EXPECT_THROW(CostMap(t, p), std::invalid_argument);
 }
 
 TEST(CostMap, DefaultFloatDepthIsThePresetRobotsDraft) {

@@ -81,3 +81,39 @@ def test_random_start_faces_the_plan_unless_given_a_heading_spread() -> None:
     for bad in (-0.1, 4.0, True, "pi"):
         with pytest.raises(ValueError, match="random_start_yaw"):
             NavigationEnv("crossdomain", random_start_yaw=bad)
+
+
+def _plan_points_near_lethal_slopes(env: NavigationEnv, r: float = 0.75) -> int:
+    """The plan's points within r (m) of a lethal-slope cell centre of the episode's map."""
+    cm = env.spec_.costmap
+    g = cm.geometry
+    iy, ix = np.nonzero(np.asarray(cm.lethal_reasons) & 2)
+    cells = np.stack([g.x0 + (ix + 0.5) * g.resolution, g.y0 + (iy + 0.5) * g.resolution], axis=1)
+    plan = env.plan_xy
+    d = np.min(np.hypot(plan[:, None, 0] - cells[None, :, 0], plan[:, None, 1] - cells[None, :, 1]), axis=1)
+    return int((d <= r).sum())
+
+
+def test_plan_costmap_keeps_the_plan_off_lethal_slopes() -> None:
+    plain = NavigationEnv("crossdomain", task="mixed", split="test")
+    kept = NavigationEnv("crossdomain", task="mixed", split="test",
+                         plan_costmap={"slope_inflation_radius": 1.5, "inflation_radius": 1.5,
+                                       "cost_scaling_factor": 3.0})
+    near_plain = near_kept = 0
+    for ep in (109, 129, 159, 669, 999):
+        plain.reset(seed=0, options={"episode": ep})
+        kept.reset(seed=0, options={"episode": ep})
+        # the world, its lethal cells and domains are the episode's; only the plan's map differs
+        assert np.array_equal(plain.spec_.costmap.lethal, kept.spec_.costmap.lethal)
+        assert np.array_equal(plain.spec_.costmap.domain, kept.spec_.costmap.domain)
+        assert kept.spec_.costmap.params.slope_inflation_radius == 1.5
+        assert plain.spec_.costmap.params.slope_inflation_radius == 0.0  # the cached map is untouched
+        near_plain += _plan_points_near_lethal_slopes(plain)
+        near_kept += _plan_points_near_lethal_slopes(kept)
+    # these test episodes' plans run along lethal bank cells for stretches (a gap in a bank
+    # is still crossed next to them); the inflated map's plans spend far fewer points there
+    assert near_plain >= 20 and near_kept <= 0.75 * near_plain
+    for bad, match in (({"robot_radius": 0.5}, "robot_radius"), ({"slope_inflation_radius": -1.0}, "slope_inflation"),
+                       ({"alpha": "x"}, "alpha"), ([("alpha", 0.1)], "mapping")):
+        with pytest.raises(ValueError, match=match):
+            NavigationEnv("crossdomain", plan_costmap=bad)
