@@ -40,6 +40,6 @@ env:
   # plans made on a cost map whose lethal-slope cells are inflated like obstacles and whose
   # inflation reaches 1.5 m (decay 3 /m): plans keep off the banks' lethal cells, where a
   # hull that cannot turn on the slope is pinned (docs/benchmarks.md, issue #9: CD-HSSRL
-  # 0.63 -> 0.68 SR over 5 seeds; the reference controller 0.88 -> 0.84, it has its own
-  # clearance smoother). The world, its lethal cells and domains are unchanged.
+  # 0.63 -> 0.68 SR over 5 seeds; the reference controller, which has its own clearance
+  # smoother, 0.88 -> 0.89). The world, its lethal cells and domains are unchanged.
   plan_costmap: {slope_inflation_radius: 1.5, inflation_radius: 1.5, cost_scaling_factor: 3.0}
