@@ -150,7 +150,7 @@ std::vector<int> CostMap::recompute(int iy0, int iy1, int ix0, int ix1, bool col
       if (!floating) {
         const double theta = terrain_.slope_at(y, x);
         const double tmax = climbable_slope(m, depth, p.modes);
-        if (theta >= tmax) {
+        if (slope_lethal_(y, x)) {  // theta >= tmax: the first pass's flag, one rule
           S = 1.0;
           reason |= kLethalSlope;
         } else {
