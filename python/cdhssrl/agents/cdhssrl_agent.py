@@ -59,7 +59,7 @@ from .hssp import HSSP, OptionTransition
 from .options import N_OPTIONS, OPTION_NAMES, TRANSITION, OptionTracker, check_threshold, exclude_option
 from .registry import register_agent
 
-__all__ = ["ABLATIONS", "CDHSSRL", "CDHSSRLConfig", "METHOD_CLASSES"]
+__all__ = ["ABLATIONS", "CDHSSRL", "CDHSSRLConfig", "FEEDBACK_DIM", "METHOD_CLASSES", "feedback_of"]
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +96,11 @@ class CDHSSRLConfig(AgentConfig):
     lambda_safe: float = 1.0
     project_actor: bool = True
     correction_coef: float = 1.0
+    # the projection's feedback (extension): pi_L's input (actor, critic and replay) is the
+    # observation followed by the previous step's raw and executed commands (zeros at an
+    # episode's first step), so a policy can tell that the projection is cancelling its
+    # command (a bank or shore it is pinned against). Needs the projection; ignored in A3
+    feedback_obs: bool = False
     rows_kept: int = 8
     # deadlock rule (extension): no progress along the plan for deadlock_steps steps in the
     # mode asked for (progress_time < deadlock_progress nominal s per step: 10 % of the
@@ -175,6 +180,22 @@ _SAC_KEYS = ("critic_loss", "actor_loss", "alpha", "q", "entropy")
 _HSSP_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction", "extra_loss")
 
 
+#: ``feedback_obs``: the previous step's raw command (v, omega) and executed command.
+FEEDBACK_DIM = 4
+
+
+def feedback_of(info: Mapping[str, Any] | None) -> np.ndarray:
+    """The projection's feedback from an environment's last ``info``: the raw and the
+    executed command of the step that produced it (:class:`~cdhssrl.safety.SafetyProjection`
+    puts them in ``info["safety"]``), clipped to the action box; zeros for a reset's info."""
+    s = (info or {}).get("safety")
+    if not s:
+        return np.zeros(FEEDBACK_DIM, dtype=np.float32)
+    a = np.concatenate([np.asarray(s["a_raw"], dtype=np.float32).reshape(2),
+                        np.asarray(s["a_safe"], dtype=np.float32).reshape(2)])
+    return np.clip(a, -1.0, 1.0)
+
+
 def _field(infos: Mapping[str, Any], key: str, n: int, default: float = 0.0) -> np.ndarray:
     v = infos.get(key)
     return np.full(n, default) if v is None else np.asarray(v)
@@ -223,8 +244,10 @@ class CDHSSRL(Agent):
                              f"(obs_layout: {', '.join(layout) or 'none'})")
         self._path_col = layout["path"].start if "path" in layout else 0
         self.obs_dim = obs_dim
+        self._feedback = bool(hp.feedback_obs and self.flags["projection"])
+        self.lo_dim = lo_dim = obs_dim + (FEEDBACK_DIM if self._feedback else 0)
         hidden = tuple(hp.hidden_sizes)
-        self.sac = SACLearner(obs_dim, 2, hidden=hidden, lr=hp.lr, tau=hp.tau, init_alpha=hp.init_alpha,
+        self.sac = SACLearner(lo_dim, 2, hidden=hidden, lr=hp.lr, tau=hp.tau, init_alpha=hp.init_alpha,
                               cond_dim=N_OPTIONS if self.hierarchical else 0, device=device, seed=seed)
         k = int(hp.rows_kept) if self.flags["projection"] and hp.project_actor else 0
         self.rows_kept = k
@@ -233,7 +256,7 @@ class CDHSSRL(Agent):
             extras |= {"cond": N_OPTIONS, "next_cond": N_OPTIONS}
         if k:
             extras["rows"] = (k, 3)
-        self.buffer = ReplayBuffer(int(hp.buffer_size), obs_dim, 2, device=self.sac.device, seed=seed + 11,
+        self.buffer = ReplayBuffer(int(hp.buffer_size), lo_dim, 2, device=self.sac.device, seed=seed + 11,
                                    extras=extras, gamma=hp.gamma)
         self.rng = np.random.default_rng([seed, 5])
         self.hssp: HSSP | None = None
@@ -251,6 +274,7 @@ class CDHSSRL(Agent):
         self._steps = 0
         self._updates_done = 0
         self._obs: np.ndarray | None = None
+        self._fb = np.zeros((n, FEEDBACK_DIM), dtype=np.float32)  # feedback_obs: last (a_raw, a_safe)
         self._option = np.zeros(n, dtype=np.int64)
         self._cur: list[OptionTransition | None] = [None] * n
         self.nstep = NStepWriter(self.buffer, n, int(hp.n_step), float(hp.gamma))
@@ -343,6 +367,7 @@ class CDHSSRL(Agent):
     def _reset(self) -> None:
         obs, infos = self.venv.reset(seed=self.seed + 1000 * int(self.tracker.total))
         self._obs = obs
+        self._fb[:] = 0.0
         self.nstep.clear()
         if self.hssp is not None:
             dom = _field(infos, "domain", self.n).astype(np.int64)
@@ -410,6 +435,12 @@ class CDHSSRL(Agent):
             ex["rows"] = rows
         self.nstep.add(obs, a_safe, r_low, real_next, term, done, ex, nex)
 
+    def _low(self, obs: np.ndarray, fb: np.ndarray) -> np.ndarray:
+        """pi_L's input: the observation, followed (``feedback_obs``) by the projection's feedback."""
+        if not self._feedback:
+            return obs
+        return np.concatenate([np.asarray(obs, dtype=np.float32), fb], axis=-1)
+
     def train_step(self) -> dict[str, float]:
         if self._obs is None:
             self._reset()
@@ -421,7 +452,7 @@ class CDHSSRL(Agent):
             a_raw = self.rng.uniform(-1.0, 1.0, (n, 2))
         else:
             cond = None if cond_np is None else torch.as_tensor(cond_np, device=self.sac.device)
-            a_raw = self.sac.act(obs, cond=cond).astype(np.float64)
+            a_raw = self.sac.act(self._low(obs, self._fb), cond=cond).astype(np.float64)
         action: Any = {"mode": self._option.copy(), "command": a_raw} if self.hierarchical else a_raw
         next_obs, rew, term, trunc, infos = self.venv.step(action)
         self._steps += n
@@ -431,6 +462,7 @@ class CDHSSRL(Agent):
         rows = infos.get("safety_rows")
         done = np.asarray(term) | np.asarray(trunc)
         real_next = real_next_obs(next_obs, done, infos)
+        fb_next = np.concatenate([np.clip(a_raw, -1.0, 1.0), a_safe], axis=1).astype(np.float32)
         r_low = hp.reward_scale * (np.asarray(rew, dtype=np.float64) - hp.risk_coef * risk
                                    - hp.cross_track_coef * self._off_plan(real_next))
         # options
@@ -479,8 +511,9 @@ class CDHSSRL(Agent):
         else:
             self._switch_w.extend(np.asarray(infos.get("switched", np.zeros(n)), dtype=float)[~done].tolist())
         # store transitions (n-step, all members in one write)
-        self._store(obs, a_safe, r_low, cond_np, None if rows is None else np.asarray(rows), real_next,
-                    np.asarray(term, dtype=bool), done, next_cond)
+        self._store(self._low(obs, self._fb), a_safe, r_low, cond_np, None if rows is None else np.asarray(rows),
+                    self._low(real_next, fb_next), np.asarray(term, dtype=bool), done, next_cond)
+        self._fb = np.where(done[:, None], np.float32(0.0), fb_next)  # a new episode starts without feedback
         # episode ends (the vector env already reset them): new options at the reset obs
         if done.any():
             finals = infos["final_info"]
@@ -575,8 +608,9 @@ class CDHSSRL(Agent):
         o = np.asarray(obs, dtype=np.float32)
         if o.shape != (self.obs_dim,):
             raise ValueError(f"obs: expected shape ({self.obs_dim},), got {o.shape}")
+        x = self._low(o, feedback_of(info)) if self._feedback else o  # pi_L's input
         if not self.hierarchical:
-            return self.sac.act(o, deterministic=deterministic).astype(np.float32), None
+            return self.sac.act(x, deterministic=deterministic).astype(np.float32), None
         assert self.hssp is not None
         probs = self.hssp.probs_batch(o[None])
         explore = 0
@@ -601,10 +635,10 @@ class CDHSSRL(Agent):
                 option = int(np.argmax(p)) if deterministic else int(self.hssp.rng.choice(3, p=p))
         cond = torch.as_tensor(self._eye[option], device=self.sac.device)
         if deterministic and explore == 0:
-            cmd = self.sac.act(o, deterministic=True, cond=cond).astype(np.float32)
+            cmd = self.sac.act(x, deterministic=True, cond=cond).astype(np.float32)
         else:
             with torch.no_grad():
-                a, _ = self.sac.actor(torch.as_tensor(o, device=self.sac.device)[None], cond[None],
+                a, _ = self.sac.actor(torch.as_tensor(x, device=self.sac.device)[None], cond[None],
                                       deterministic=False, with_log_prob=False, generator=gen)
             cmd = a[0].cpu().numpy().astype(np.float32)
         return {"mode": option, "command": cmd}, (tracker, option, max(explore - 1, 0), gen)
