@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from cdhssrl.agents import METHOD_CLASSES, Agent, CDHSSRLConfig, get_agent
+from cdhssrl.agents.cdhssrl_agent import FEEDBACK_DIM, feedback_of
 from cdhssrl.training import load_config, make_env_factory
 
 ENV = {"max_steps": 150}
@@ -178,6 +179,77 @@ def test_predict_is_a_function_of_obs_info_and_state():
     assert a3["mode"] in (0, 1, 2) and s3[1] == a3["mode"]
     with pytest.raises(ValueError, match="obs"):
         m.predict(np.zeros(3), info, None)
+
+
+def test_feedback_obs_feeds_the_last_raw_and_executed_command_to_pi_l():
+    """feedback_obs: replay rows are the observation followed by the previous step's raw
+    and executed command (zeros at an episode's first step); predict reads them from
+    info["safety"]; pi_H keeps the plain observation; A3 (no projection) ignores it."""
+    _, m = build("cdhssrl", env={"max_steps": 10}, feedback_obs=True, n_step=1, random_start=0.0)
+    _, plain = build("cdhssrl", env={"max_steps": 10}, n_step=1, random_start=0.0)
+    assert m.lo_dim == m.obs_dim + FEEDBACK_DIM and plain.lo_dim == plain.obs_dim
+    assert m.sac.actor.obs_dim == plain.sac.actor.obs_dim + FEEDBACK_DIM
+    assert m.hssp.actor.net[0].in_features == plain.hssp.actor.net[0].in_features == m.obs_dim
+    raw_seen = []
+    for _ in range(12):  # one whole episode per member (time limit 10), then two more steps
+        m.train_step()
+        raw_seen.append(m._fb.copy())
+    n, k = m.n, len(m.buffer)
+    obs, nxt, act = m.buffer.obs[:k], m.buffer.next_obs[:k], m.buffer.actions[:k]
+    fb, nfb = obs[:, m.obs_dim:], nxt[:, m.obs_dim:]
+    np.testing.assert_array_equal(fb[:n], 0.0)  # the first step: no feedback yet
+    # s' carries (a_raw, a_safe) of the step's own command; a_safe is the stored action
+    np.testing.assert_allclose(nfb[:, 2:], act, atol=1e-6)
+    assert np.abs(nfb[:, :2]).max() > 0.1 and np.all(np.abs(nfb) <= 1.0)
+    # the next transition's s holds what the previous one's s' held (member by member)
+    np.testing.assert_array_equal(fb[n:2 * n], nfb[:n])
+    # after the time limit (step 10) the new episode starts without feedback
+    np.testing.assert_array_equal(fb[10 * n:11 * n], 0.0)
+    # predict: the info's safety record, or zeros at a reset
+    env = m.wrap_env(make_env_factory(m.config)("val"))
+    o, info = env.reset(seed=0, options={"episode": 8})
+    np.testing.assert_array_equal(feedback_of(info), 0.0)
+    a, st = m.predict(o, info, None)
+    o, _, _, _, info = env.step(a)
+    f = feedback_of(info)
+    np.testing.assert_allclose(f[:2], np.clip(a["command"], -1, 1), atol=1e-6)
+    np.testing.assert_allclose(f[2:], info["safety"]["a_safe"], atol=1e-6)
+    x = np.concatenate([np.asarray(o, np.float32), f])
+    a2, _ = m.predict(o, info, st)
+    want = m.sac.act(x, deterministic=True, cond=torch.as_tensor(m._eye[a2["mode"]]))
+    np.testing.assert_allclose(a2["command"], want, atol=1e-6)
+    _, a3 = build("a3_no_projection", feedback_obs=True)
+    assert a3.lo_dim == a3.obs_dim
+
+
+def test_deadlock_random_holds_one_uniform_command_after_a_deadlock():
+    """deadlock_random (training): after a deadlock the member executes one uniform command,
+    the same for deadlock_explore steps; without it the policy's own samples run."""
+    _, m = build("cdhssrl", deadlock_steps=2, deadlock_hold=3, deadlock_explore=4, deadlock_random=True,
+                 learning_starts=0, random_start=0.0)
+    sent = []
+    step = m.venv.step
+
+    def record(action):
+        sent.append(np.array(action["command"], dtype=np.float64))
+        return step(action)
+
+    m.venv.step = record
+    held_runs = 0
+    for _ in range(40):
+        before = m._held_left.copy(), m._held.copy()
+        m.train_step()
+        a = sent[-1]
+        for i in np.flatnonzero(before[0] > 0):
+            np.testing.assert_array_equal(a[i], before[1][i])  # the held command ran
+            held_runs += 1
+    assert m._deadlocks > 0 and held_runs >= 3
+    assert np.all(np.abs(m._held) <= 1.0)
+    _, plain = build("cdhssrl", deadlock_steps=2, deadlock_hold=3, deadlock_explore=4, learning_starts=0,
+                     random_start=0.0)
+    for _ in range(40):
+        plain.train_step()
+    assert plain._deadlocks > 0 and not plain._held_left.any()
 
 
 def test_predict_leaves_a_stalled_option_for_another_and_explores():

@@ -110,6 +110,10 @@ class CDHSSRLConfig(AgentConfig):
     deadlock_progress: float = 0.005
     deadlock_hold: int = 100
     deadlock_explore: int = 40
+    # training only (extension): after a deadlock, the member executes one uniform random
+    # command, held for deadlock_explore steps, instead of its policy's samples (which stay
+    # near the command that deadlocked): experience of backing off a bank for the critic
+    deadlock_random: bool = False
     # HSSP (PPO on options)
     termination_threshold: float = 0.5
     max_option_steps: int | None = None
@@ -289,6 +293,8 @@ class CDHSSRL(Agent):
         self._risk_w: deque[float] = deque(maxlen=w)
         self._corr_w: deque[float] = deque(maxlen=w)
         self._deadlocks = 0
+        self._held = np.zeros((n, 2))  # deadlock_random: the held command and its steps left
+        self._held_left = np.zeros(n, dtype=np.int64)
         self._t_mark, self._s_mark, self._sps = time.monotonic(), 0, math.nan
         if k:
             lo, hi = torch.full((2,), -1.0, device=self.sac.device), torch.full((2,), 1.0, device=self.sac.device)
@@ -368,6 +374,7 @@ class CDHSSRL(Agent):
         obs, infos = self.venv.reset(seed=self.seed + 1000 * int(self.tracker.total))
         self._obs = obs
         self._fb[:] = 0.0
+        self._held_left[:] = 0
         self.nstep.clear()
         if self.hssp is not None:
             dom = _field(infos, "domain", self.n).astype(np.int64)
@@ -453,6 +460,10 @@ class CDHSSRL(Agent):
         else:
             cond = None if cond_np is None else torch.as_tensor(cond_np, device=self.sac.device)
             a_raw = self.sac.act(self._low(obs, self._fb), cond=cond).astype(np.float64)
+            held = self._held_left > 0
+            if held.any():
+                a_raw[held] = self._held[held]
+        self._held_left = np.maximum(self._held_left - 1, 0)
         action: Any = {"mode": self._option.copy(), "command": a_raw} if self.hierarchical else a_raw
         next_obs, rew, term, trunc, infos = self.venv.step(action)
         self._steps += n
@@ -488,6 +499,11 @@ class CDHSSRL(Agent):
             old = self._option.copy()
             ended = [i for i in range(n) if not done[i] and reasons[i] is not None]
             self._deadlocks += sum(1 for i in ended if reasons[i] == "deadlock")
+            if hp.deadlock_random:
+                for i in ended:
+                    if reasons[i] == "deadlock":
+                        self._held[i] = self.rng.uniform(-1.0, 1.0, 2)
+                        self._held_left[i] = hp.deadlock_explore
             for i in range(n):
                 cur = self._cur[i]
                 assert cur is not None
@@ -514,6 +530,7 @@ class CDHSSRL(Agent):
         self._store(self._low(obs, self._fb), a_safe, r_low, cond_np, None if rows is None else np.asarray(rows),
                     self._low(real_next, fb_next), np.asarray(term, dtype=bool), done, next_cond)
         self._fb = np.where(done[:, None], np.float32(0.0), fb_next)  # a new episode starts without feedback
+        self._held_left[done] = 0
         # episode ends (the vector env already reset them): new options at the reset obs
         if done.any():
             finals = infos["final_info"]
