@@ -278,6 +278,32 @@ def test_predict_leaves_a_stalled_option_for_another_and_explores():
     assert s[0].stuck[0] == 0
 
 
+def test_predict_with_deadlock_random_holds_one_seeded_command():
+    """deadlock_random in predict: after a deadlock one uniform command runs for
+    deadlock_explore steps (the same each step), drawn from the episode's generator, so
+    the same episode gives the same command; then the policy's own command again."""
+    def run():
+        _, m = build("cdhssrl", deadlock_steps=3, deadlock_hold=10, deadlock_explore=4, deadlock_random=True)
+        env = m.wrap_env(make_env_factory(m.config)("val"))
+        obs, info = env.reset(seed=0, options={"episode": 8})
+        _, state = m.predict(obs, info, None)
+        stalled = dict(info, progress_time=0.0, mode=state[1])
+        cmds = []
+        for _ in range(3 + 4):
+            act, state = m.predict(obs, stalled if len(cmds) < 3 else info, state)
+            cmds.append(act["command"])
+        det = m.sac.act(np.asarray(obs, np.float32), deterministic=True,
+                        cond=torch.as_tensor(m._eye[act["mode"]])).astype(np.float32)
+        return np.array(cmds), det
+    cmds, det = run()
+    held = cmds[2]  # the deadlock fires at the third stalled step
+    for c in cmds[3:6]:
+        np.testing.assert_array_equal(c, held)
+    assert np.all(np.abs(held) <= 1.0) and not np.allclose(held, det)
+    np.testing.assert_allclose(cmds[6], det, atol=1e-6)  # the hold is over
+    np.testing.assert_array_equal(run()[0], cmds)  # seeded per episode
+
+
 def test_state_dict_roundtrip_is_weights_only_loadable(tmp_path):
     _, m = build("cdhssrl", termination_threshold=1.0, hssp_batch=4, hssp_minibatch=4)
     for _ in range(30):

@@ -110,9 +110,10 @@ class CDHSSRLConfig(AgentConfig):
     deadlock_progress: float = 0.005
     deadlock_hold: int = 100
     deadlock_explore: int = 40
-    # training only (extension): after a deadlock, the member executes one uniform random
-    # command, held for deadlock_explore steps, instead of its policy's samples (which stay
-    # near the command that deadlocked): experience of backing off a bank for the critic
+    # (extension) after a deadlock, one uniform random command held for deadlock_explore
+    # steps instead of the policy's samples (which stay near the command that deadlocked):
+    # in training, experience of backing off a bank for the critic; in predict, drawn from
+    # the episode's seeded generator, a randomised recovery
     deadlock_random: bool = False
     # HSSP (PPO on options)
     termination_threshold: float = 0.5
@@ -630,7 +631,7 @@ class CDHSSRL(Agent):
             return self.sac.act(x, deterministic=deterministic).astype(np.float32), None
         assert self.hssp is not None
         probs = self.hssp.probs_batch(o[None])
-        explore = 0
+        explore, held = 0, None
         if state is None:
             # the deadlock exploration's noise: a generator per episode, seeded from the first
             # observation, so an episode's run does not depend on the episodes before it
@@ -640,7 +641,8 @@ class CDHSSRL(Agent):
                               "plan_version": 0 if info.get("plan_version") is None else info["plan_version"]})
             option = int(np.argmax(probs[0])) if deterministic else int(self.hssp.rng.choice(3, p=probs[0]))
         else:
-            tracker, option, explore, gen = state
+            tracker, option, explore, gen = state[:4]
+            held = state[4] if len(state) > 4 else None
             stuck = self._stuck({k: [info[k]] for k in ("progress_time", "mode") if k in info}, np.array([option]))
             reason = tracker.step([info.get("domain", 0)], [info.get("waypoint_index", 0)],
                                   [info.get("plan_version", 0)], probs, np.array([option]), stuck)[0]
@@ -648,17 +650,23 @@ class CDHSSRL(Agent):
             if reason == "deadlock":
                 p = exclude_option(p, option)
                 explore = int(self.hp.deadlock_explore)
+                if self.hp.deadlock_random:  # one uniform command, held (seeded per episode)
+                    held = (torch.rand(2, generator=gen, device=self.sac.device) * 2.0 - 1.0).cpu().numpy()
             if reason is not None:
                 option = int(np.argmax(p)) if deterministic else int(self.hssp.rng.choice(3, p=p))
         cond = torch.as_tensor(self._eye[option], device=self.sac.device)
-        if deterministic and explore == 0:
+        if explore > 0 and held is not None:
+            cmd = np.asarray(held, dtype=np.float32)
+        elif deterministic and explore == 0:
             cmd = self.sac.act(x, deterministic=True, cond=cond).astype(np.float32)
         else:
             with torch.no_grad():
                 a, _ = self.sac.actor(torch.as_tensor(x, device=self.sac.device)[None], cond[None],
                                       deterministic=False, with_log_prob=False, generator=gen)
             cmd = a[0].cpu().numpy().astype(np.float32)
-        return {"mode": option, "command": cmd}, (tracker, option, max(explore - 1, 0), gen)
+        if explore <= 1:
+            held = None
+        return {"mode": option, "command": cmd}, (tracker, option, max(explore - 1, 0), gen, held)
 
     # ------------------------------------------------------------------ state
     def _generators(self) -> dict[str, np.random.Generator]:
