@@ -223,7 +223,7 @@ def test_feedback_obs_feeds_the_last_raw_and_executed_command_to_pi_l():
 
 
 def test_deadlock_random_holds_one_uniform_command_after_a_deadlock():
-    """deadlock_random (training): after a deadlock the member executes one uniform command,
+    """deadlock_random (training): after a deadlock the member executes one random back-up command,
     the same for deadlock_explore steps; without it the policy's own samples run."""
     _, m = build("cdhssrl", deadlock_steps=2, deadlock_hold=3, deadlock_explore=4, deadlock_random=True,
                  learning_starts=0, random_start=0.0)
@@ -244,7 +244,7 @@ def test_deadlock_random_holds_one_uniform_command_after_a_deadlock():
             np.testing.assert_array_equal(a[i], before[1][i])  # the held command ran
             held_runs += 1
     assert m._deadlocks > 0 and held_runs >= 3
-    assert np.all(np.abs(m._held) <= 1.0)
+    assert np.all(np.abs(m._held) <= 1.0) and np.all(m._held[:, 0] <= 0.0)  # a back-up: reverse
     _, plain = build("cdhssrl", deadlock_steps=2, deadlock_hold=3, deadlock_explore=4, learning_starts=0,
                      random_start=0.0)
     for _ in range(40):
@@ -299,7 +299,7 @@ def test_predict_with_deadlock_random_holds_one_seeded_command():
     held = cmds[2]  # the deadlock fires at the third stalled step
     for c in cmds[3:6]:
         np.testing.assert_array_equal(c, held)
-    assert np.all(np.abs(held) <= 1.0) and not np.allclose(held, det)
+    assert np.all(np.abs(held) <= 1.0) and held[0] <= 0.0 and not np.allclose(held, det)
     np.testing.assert_allclose(cmds[6], det, atol=1e-6)  # the hold is over
     np.testing.assert_array_equal(run()[0], cmds)  # seeded per episode
 

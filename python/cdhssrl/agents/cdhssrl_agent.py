@@ -110,10 +110,11 @@ class CDHSSRLConfig(AgentConfig):
     deadlock_progress: float = 0.005
     deadlock_hold: int = 100
     deadlock_explore: int = 40
-    # (extension) after a deadlock, one uniform random command held for deadlock_explore
-    # steps instead of the policy's samples (which stay near the command that deadlocked):
-    # in training, experience of backing off a bank for the critic; in predict, drawn from
-    # the episode's seeded generator, a randomised recovery
+    # (extension) a randomised back-up after a deadlock: one random command, v uniform in
+    # [-1, 0] (reverse) and omega uniform in [-1, 1], held for deadlock_explore steps instead
+    # of the policy's samples (which stay near the command that deadlocked); in training it
+    # shows the critic what backing off a bank does, in predict it is drawn from the
+    # episode's seeded generator
     deadlock_random: bool = False
     # HSSP (PPO on options)
     termination_threshold: float = 0.5
@@ -199,6 +200,12 @@ def feedback_of(info: Mapping[str, Any] | None) -> np.ndarray:
     a = np.concatenate([np.asarray(s["a_raw"], dtype=np.float32).reshape(2),
                         np.asarray(s["a_safe"], dtype=np.float32).reshape(2)])
     return np.clip(a, -1.0, 1.0)
+
+
+def _backup_command(u: np.ndarray) -> np.ndarray:
+    """``deadlock_random``'s command from two uniforms in [0, 1): reverse at speed ``u[0]``
+    (v in [-1, 0]), turn command ``2 u[1] - 1``."""
+    return np.array([-float(u[0]), 2.0 * float(u[1]) - 1.0])
 
 
 def _field(infos: Mapping[str, Any], key: str, n: int, default: float = 0.0) -> np.ndarray:
@@ -503,7 +510,7 @@ class CDHSSRL(Agent):
             if hp.deadlock_random:
                 for i in ended:
                     if reasons[i] == "deadlock":
-                        self._held[i] = self.rng.uniform(-1.0, 1.0, 2)
+                        self._held[i] = _backup_command(self.rng.uniform(0.0, 1.0, 2))
                         self._held_left[i] = hp.deadlock_explore
             for i in range(n):
                 cur = self._cur[i]
@@ -651,7 +658,7 @@ class CDHSSRL(Agent):
                 p = exclude_option(p, option)
                 explore = int(self.hp.deadlock_explore)
                 if self.hp.deadlock_random:  # one uniform command, held (seeded per episode)
-                    held = (torch.rand(2, generator=gen, device=self.sac.device) * 2.0 - 1.0).cpu().numpy()
+                    held = _backup_command(torch.rand(2, generator=gen, device=self.sac.device).cpu().numpy())
             if reason is not None:
                 option = int(np.argmax(p)) if deterministic else int(self.hssp.rng.choice(3, p=p))
         cond = torch.as_tensor(self._eye[option], device=self.sac.device)

@@ -33,6 +33,9 @@ agent:
   termination_threshold: 0.5
   lambda_sw: 0.05
   warmup_steps: 100000
+  # a randomised back-up after a deadlock (no progress for 2 s): one random reverse command
+  # held for 2 s, in training and at evaluation (docs/benchmarks.md, issue #9)
+  deadlock_random: true
   hssp_batch: 256
   hssp_epochs: 4
   hssp_minibatch: 64
