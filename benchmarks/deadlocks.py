@@ -6,10 +6,13 @@ robot barely moves (forward speed below 0.05 m/s): the raw command pushes into a
 constraint and the projection holds it. A *stall at the end* is a failed episode whose last
 10 s brought no progress along the plan (summed ``info["progress_time"]`` below 0.1 s):
 the robot was stuck when time ran out, whatever held it (the projection, or a bank its
-mode cannot climb). On the same test episodes the checkpoint runs twice: with the rule
-of its configuration (``deadlock_steps``: after that many steps without progress in the
-option's own mode the option ends, the next excludes it, is held and explores) and with the
-rule off (``deadlock_steps = None``). Printed per setting: SR, episodes with a projection
+mode cannot climb). On the same test episodes the checkpoint runs three times: with the
+rule of its configuration (``deadlock_steps``: after that many steps without progress in
+the option's own mode the option ends, the next excludes it and is held) followed by the
+randomised back-up (``deadlock_random``: one random reverse command for
+``deadlock_explore`` steps), with the rule followed by the policy's own samples for those
+steps (``deadlock_random`` off, the rule before issue #9's back-up), and with the rule off
+(``deadlock_steps = None``). Printed per setting: SR, episodes with a projection
 deadlock (and how many of them failed), failed episodes that ended stalled, the
 terminations.
 
@@ -79,11 +82,14 @@ def main() -> None:
         ap.error("the checkpoint's method does not act through the projection")
     steps = int(round(args.window / 0.05))
     rows = {}
-    for name, dl in (("with deadlock rule", agent.hp.deadlock_steps), ("without (deadlock_steps=None)", None)):
-        agent.hp = dataclasses.replace(agent.hp, deadlock_steps=dl)
+    dl0 = agent.hp.deadlock_steps
+    settings = (("rule and random back-up", dl0, True), ("rule, policy samples", dl0, False),
+                ("without (deadlock_steps=None)", None, False))
+    for name, dl, backup in settings:
+        agent.hp = dataclasses.replace(agent.hp, deadlock_steps=dl, deadlock_random=backup)
         r = run(agent, args.episodes, steps, args.seed)
         rows[name] = r
-        print(f"{name:>30}: SR {r['SR']:.2f}, projection-deadlocked episodes {r['deadlocked']}/{r['episodes']} "
+        print(f"{name:>31}: SR {r['SR']:.2f}, projection-deadlocked episodes {r['deadlocked']}/{r['episodes']} "
               f"({r['deadlocked_failed']} of them failed), failed and stalled at the end "
               f"{r['failed_stalled_at_end']}, terminations {r['terminations']}", flush=True)
     if args.out:
