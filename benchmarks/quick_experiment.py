@@ -95,8 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    todo = [(m, s) for s in args.seeds for m in args.methods]
-    if not args.no_reference:
+    # the reference is deterministic: one run (seeds[0]), whether named in --methods or added
+    todo = [(m, s) for s in args.seeds for m in args.methods if m != "reference"]
+    if not args.no_reference or "reference" in args.methods:
         todo.append(("reference", args.seeds[0]))
     results: list[dict[str, Any]] = []
     if args.report_only:
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("| method | seeds | " + " | ".join(METRICS) + " | train min/run | env steps/s |")
     print("|---|---|" + "---|" * len(METRICS) + "---|---|")
-    for m in [*args.methods, "reference"]:
+    for m in dict.fromkeys([*args.methods, "reference"]):
         rs = [r for r in results if r["method"] == m]
         if not rs:
             continue

@@ -36,7 +36,7 @@ from .plan_demo import run_plan_demo
 DEMO_STEPS = 20_000
 #: Test episodes each method is evaluated on.
 DEMO_EPISODES = 30
-#: The shipped checkpoint (the best quick-preset run by validation SR) and its manifest.
+#: The shipped checkpoint (the quick-preset checkpoint with the best validation SR) and its manifest.
 SHIPPED = Path(__file__).resolve().parent.parent / "data" / "checkpoints" / "cdhssrl_quick.pt"
 
 
@@ -172,12 +172,13 @@ def run_demo(out_dir: str | os.PathLike[str] = "out/demo", seed: int = 0, steps:
         mm = r["metrics_raw"]
         lines.append(f"| {r['label']} | " + " | ".join(_fmt(mm[k]) for k in PAPER_METRICS) + " |")
     lines += ["", f"This run trained for {res.steps} environment steps ({res.wall_time:.0f} s): far too few for "
-              "the method to learn the task; it shows the pipeline end to end. The shipped checkpoint is the run "
-              "with the best validation SR of the quick-preset experiment (benchmarks/quick_experiment.py); "
+              "the method to learn the task; it shows the pipeline end to end. The shipped checkpoint is the "
+              "checkpoint with the best validation SR of the quick-preset experiment (benchmarks/quick_experiment.py); "
               "docs/benchmarks.md has its figures over seeds with 95 % intervals."]
     if manifest:
         lines += ["", "Shipped checkpoint: `" + str(SHIPPED.name) + "`, made by `" + str(manifest.get("command")) +
-                  f"` (seed {manifest.get('seed')}, commit {manifest.get('commit')})."]
+                  f"` (seed {manifest.get('seed')}, commit {manifest.get('commit')}); selected by "
+                  + str(manifest.get("selected_by", "validation SR")) + "."]
     if plan.get("found"):
         lines += ["", "## Planning (CD-GRP)", "",
                   f"Default scene: path {plan['length_m']:.1f} m, cost {plan['cost']:.1f}, {plan['transitions']} "
