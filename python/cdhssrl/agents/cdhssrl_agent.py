@@ -633,7 +633,7 @@ class CDHSSRL(Agent):
         o = np.asarray(obs, dtype=np.float32)
         if o.shape != (self.obs_dim,):
             raise ValueError(f"obs: expected shape ({self.obs_dim},), got {o.shape}")
-        x = self._low(o, feedback_of(info)) if self._feedback else o  # pi_L's input
+        x = self._low(o, feedback_of(info))  # pi_L's input
         if not self.hierarchical:
             return self.sac.act(x, deterministic=deterministic).astype(np.float32), None
         assert self.hssp is not None
@@ -648,8 +648,7 @@ class CDHSSRL(Agent):
                               "plan_version": 0 if info.get("plan_version") is None else info["plan_version"]})
             option = int(np.argmax(probs[0])) if deterministic else int(self.hssp.rng.choice(3, p=probs[0]))
         else:
-            tracker, option, explore, gen = state[:4]
-            held = state[4] if len(state) > 4 else None
+            tracker, option, explore, gen, held = state
             stuck = self._stuck({k: [info[k]] for k in ("progress_time", "mode") if k in info}, np.array([option]))
             reason = tracker.step([info.get("domain", 0)], [info.get("waypoint_index", 0)],
                                   [info.get("plan_version", 0)], probs, np.array([option]), stuck)[0]
@@ -657,7 +656,7 @@ class CDHSSRL(Agent):
             if reason == "deadlock":
                 p = exclude_option(p, option)
                 explore = int(self.hp.deadlock_explore)
-                if self.hp.deadlock_random:  # one uniform command, held (seeded per episode)
+                if self.hp.deadlock_random:  # the randomised back-up, held (seeded per episode)
                     held = _backup_command(torch.rand(2, generator=gen, device=self.sac.device).cpu().numpy())
             if reason is not None:
                 option = int(np.argmax(p)) if deterministic else int(self.hssp.rng.choice(3, p=p))
