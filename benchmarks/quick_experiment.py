@@ -5,7 +5,9 @@ For each method and seed: ``cdhssrl train --preset quick`` (the preset's environ
 steps), then ``cdhssrl eval`` of its best validation checkpoint on the first ``--episodes``
 test episodes. The reference controller needs no training: it is evaluated once on the
 same episodes (it is deterministic; its seed only matters with perception noise).
-Runs go through ``--jobs`` worker processes (one core each). The table aggregates the
+Runs go through ``--jobs`` worker processes (one core each). A run that already has test
+metrics under ``--out`` is not redone, and an interrupted training resumes from its last
+checkpoint (``train --resume``), so the same command continues a stopped sweep. The table aggregates the
 per-seed metrics: mean and Student-t 95 % interval over seeds
 (:func:`cdhssrl.metrics.aggregate`), plus wall time and training throughput per run.
 
@@ -35,6 +37,9 @@ def _cli(*args: str) -> list[str]:
 def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None,
             config: str | None = None) -> dict[str, Any]:
     run = out / method / f"seed{seed}"
+    done = _finished(out, [(method, seed)])
+    if done:  # evaluated in an earlier invocation: the sweep resumes where it stopped
+        return done[0]
     log = out / "logs" / f"{method}-seed{seed}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.time()

@@ -86,6 +86,8 @@ def _add_eval_parser(sub: Any) -> None:
     p.add_argument("--benchmark", help="benchmark (default: the checkpoint's; crossdomain with --method)")
     p.add_argument("--task", help="crossdomain task (default: the checkpoint's)")
     p.add_argument("--dynamics", help="ode | planar (default: the checkpoint's; ode with --method)")
+    p.add_argument("--preset", help="with --method: the environment options of this preset (smoke | quick | "
+                   "paper; default smoke: the environment's defaults)")
     p.add_argument("--split", default="test", help="train | val | test | all (default test)")
     p.add_argument("--episodes", type=int, default=None, help="how many episodes (default: the whole split)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
@@ -256,7 +258,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from .jobs.evaluate import evaluate_to, load_method
 
     method, cfg = load_method(args.checkpoint, method=args.method, device=args.device, benchmark=args.benchmark,
-                              task=args.task, dynamics=args.dynamics)
+                              task=args.task, dynamics=args.dynamics, preset=args.preset)
     label = cfg.method if not args.checkpoint else f"{cfg.method} ({Path(args.checkpoint).name})"
     try:
         res = evaluate_to(args.out, method, cfg, split=args.split, episodes=args.episodes, seed=args.seed,

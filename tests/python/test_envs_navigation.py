@@ -117,3 +117,66 @@ def test_plan_costmap_keeps_the_plan_off_lethal_slopes() -> None:
                        ({"alpha": "x"}, "alpha"), ([("alpha", 0.1)], "mapping")):
         with pytest.raises(ValueError, match=match):
             NavigationEnv("crossdomain", plan_costmap=bad)
+
+
+def test_margin_cells_are_the_free_cells_within_the_margin() -> None:
+    from cdhssrl.costmap import build_cost_map
+    from cdhssrl.envs.navigation import margin_cells
+    from cdhssrl.world import Terrain
+
+    obs = np.zeros((12, 12), np.uint8)
+    obs[6, 6] = 1  # one obstacle; its lethal cells are its own (radius 0.33 m < 0.5 m cells)
+    cm = build_cost_map(Terrain(np.ones((12, 12)), 0.5, materials=np.full((12, 12), 6), obstacles=obs))
+    lethal = np.asarray(cm.lethal, bool)
+    assert lethal[6, 6] and lethal.sum() == 1
+    # 0.75 m at 0.5 m cells: the 8 neighbours (diagonals at 0.71 m), not the cells 2 away (1.0 m)
+    got = {divmod(int(c), 12) for c in margin_cells(cm, 0.75)}
+    assert got == {(6 + dy, 6 + dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)} - {(6, 6)}
+    # 1.1 m adds the four cells two away on the axes (1.0 m), not (2, 1) at 1.12 m
+    assert len(margin_cells(cm, 1.1)) == 12
+    # within 1 m of a kept point nothing is marked: (x, y) of cell (6, 7)'s centre
+    g = cm.geometry
+    keep = (g.x0 + 7.5 * 0.5, g.y0 + 6.5 * 0.5)
+    kept = {divmod(int(c), 12) for c in margin_cells(cm, 0.75, keep=[keep])}
+    assert kept == {c for c in got if math.hypot(c[0] - 6, c[1] - 7) * 0.5 > 1.0}
+    assert len(margin_cells(cm, 0.4)) == 0
+
+
+def test_plan_margin_is_the_plans_only() -> None:
+    """plan_margin keeps the plan a cell off lethal cells; the simulator's forbidden cells
+    (and so the safety rows and events) stay the episode's own."""
+    plain = NavigationEnv("crossdomain", task="mixed", split="test")
+    kept = NavigationEnv("crossdomain", task="mixed", split="test", plan_margin=0.75)
+    built = []  # the forbidden grid each native core is built with (the _new_core hook)
+    new_core = kept._new_core
+    kept._new_core = lambda spec: (built.append(np.asarray(spec.costmap.lethal, bool).copy()), new_core(spec))[1]
+    closer = 0
+    for ep in (39, 59, 129, 309, 669):
+        plain.reset(seed=0, options={"episode": ep})
+        kept.reset(seed=0, options={"episode": ep})
+        world = np.asarray(plain.spec_.costmap.lethal, bool)
+        plan_map = np.asarray(kept.spec_.costmap.lethal, bool)
+        assert (plan_map >= world).all() and plan_map.sum() > world.sum()
+        assert np.array_equal(built[-1], world)  # the simulator gets the world's lethal cells
+        g = kept.spec_.costmap.geometry
+        # no cell of the plan touches a lethal world cell's 8-neighbourhood, except near the
+        # start and the goal
+        for env, counter in ((kept, False), (plain, True)):
+            xy = env.plan_xy
+            ix = ((xy[:, 0] - g.x0) // g.resolution).astype(int)
+            iy = ((xy[:, 1] - g.y0) // g.resolution).astype(int)
+            far = (np.hypot(xy[:, 0] - env.spec_.start[0], xy[:, 1] - env.spec_.start[1]) > 1.0) & (
+                np.hypot(xy[:, 0] - env.spec_.goal[0], xy[:, 1] - env.spec_.goal[1]) > 1.0)
+            pad = np.pad(world, 1)
+            touch = np.zeros(len(xy), bool)
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    touch |= pad[iy + 1 + dy, ix + 1 + dx]
+            if counter:
+                closer += int((touch & far).sum())
+            else:
+                assert not (touch & far).any(), ep
+    assert closer > 0  # without the margin these plans do run beside lethal cells
+    for bad in (-0.1, "1", True, float("nan"), 6.0):
+        with pytest.raises(ValueError, match="plan_margin"):
+            NavigationEnv("crossdomain", plan_margin=bad)

@@ -136,6 +136,17 @@ class NavigationEnv(gym.Env):
             that change which cells are lethal or their domains (the weights of G and the
             inflation laws do not) are refused: the world, its lethal cells and domains
             stay the episode's.
+        plan_margin: (m, default 0: off) a margin that plans keep from the episode's
+            lethal cells: on the plan's copy of the cost map, every free cell whose centre
+            lies within ``plan_margin`` of a lethal cell's centre is marked as an obstacle
+            (so it is lethal for D* Lite and carries the obstacle cost and inflation of
+            ``plan_costmap``), except within 1 m of the start and the goal. One cell at
+            0.5 m resolution needs 0.75 (the diagonal neighbours at 0.71 m count), and
+            closes the one-cell gaps between lethal bank cells that a plan can thread but a
+            hull 0.42 m wide, a few degrees off the line, cannot. Only the plan sees the
+            margin: the simulator, its forbidden cells and the safety rows keep the
+            episode's own map. If no path exists with the margin, the plan is made without
+            it. Obstacles added later by :meth:`update_obstacles` get no margin.
         random_start_yaw: (rad, in [0, pi], default 0) a random start's heading is the
             plan's plus a uniform draw from ``[-random_start_yaw, random_start_yaw]`` (pi:
             any heading), so that training also sees the robot facing a shore, an obstacle
@@ -175,6 +186,7 @@ class NavigationEnv(gym.Env):
         random_start: float = 0.0,
         random_start_yaw: float = 0.0,
         plan_costmap: Mapping[str, Any] | None = None,
+        plan_margin: float = 0.0,
         waterscenes_root: str | None = None,
         mvtd_root: str | None = None,
         render_mode: str | None = None,
@@ -198,6 +210,10 @@ class NavigationEnv(gym.Env):
                 or not 0.0 <= float(random_start) <= 1.0:
             raise ValueError(f"random_start: expected a probability in [0, 1], got {random_start!r}")
         self._plan_params = _plan_params(plan_costmap)
+        if isinstance(plan_margin, bool) or not isinstance(plan_margin, (int, float)) \
+                or not math.isfinite(plan_margin) or not 0.0 <= float(plan_margin) <= 5.0:
+            raise ValueError(f"plan_margin: expected a distance in [0, 5] m, got {plan_margin!r}")
+        self.plan_margin = float(plan_margin)
         if isinstance(random_start_yaw, bool) or not isinstance(random_start_yaw, (int, float)) \
                 or not 0.0 <= float(random_start_yaw) <= math.pi:
             raise ValueError(f"random_start_yaw: expected an angle in [0, pi] rad, got {random_start_yaw!r}")
@@ -285,6 +301,7 @@ class NavigationEnv(gym.Env):
         self.last_episode: EpisodeLog | None = None
         self._episode_seed = 0
         self._private_costmap = False
+        self._margin = np.zeros(0, dtype=np.int64)  # flat cells plan_margin marked on the plan's map
 
     # ------------------------------------------------------------------ helpers
     def _layout(self) -> dict[str, slice]:
@@ -294,11 +311,17 @@ class NavigationEnv(gym.Env):
             k += size
         return out
 
-    def _planning_map(self, spec: EpisodeSpec) -> EpisodeSpec:
+    def _planning_map(self, spec: EpisodeSpec, margin: bool = True) -> EpisodeSpec:
         """The episode with the cost map of ``plan_costmap`` (built on the cached map's own
-        terrain, border walls included; the cached spec stays as it is)."""
-        cm = spec.costmap
-        return dataclasses.replace(spec, costmap=build_cost_map(cm.terrain, cm.params, **self._plan_params))
+        terrain, border walls included; the cached spec stays as it is) and, with
+        ``margin``, ``plan_margin`` marked on it (:func:`margin_cells`)."""
+        cm = build_cost_map(spec.costmap.terrain, spec.costmap.params, **self._plan_params)
+        self._margin = np.zeros(0, dtype=np.int64)
+        if margin and self.plan_margin > 0.0:
+            self._margin = margin_cells(cm, self.plan_margin, keep=(spec.start, spec.goal))
+            if self._margin.size:
+                cm.set_obstacles(self._margin, 1)
+        return dataclasses.replace(spec, costmap=cm)
 
     def _make_core(self, spec: EpisodeSpec) -> Any:
         key = (id(spec.terrain), spec.episode, self._params.max_steps)
@@ -387,17 +410,23 @@ class NavigationEnv(gym.Env):
             episode = int(episode)
         else:
             episode = int(self._ids[int(self.np_random.integers(len(self._ids)))])
-        spec = episode_spec(self._world_opts, episode)
-        if self._plan_params:
-            spec = self._planning_map(spec)
+        world = episode_spec(self._world_opts, episode)
+        # the plan's map (plan_costmap, plan_margin) is a copy; the simulator gets the world's
+        spec = self._planning_map(world) if self._plan_params or self.plan_margin > 0.0 else world
         self.spec_ = spec
         self._private_costmap = False
+        if spec is world:
+            self._margin = np.zeros(0, dtype=np.int64)
         self._params.max_steps = self._episode_max_steps(spec)
-        core = self._make_core(spec)
+        core = self._make_core(world)
         core.set_vessels(spec.vessels)
         self._planner = DStarLite(spec.costmap)
         self._plan_xy = None
         self._set_plan(spec.start)
+        if self._plan_xy is None and self.plan_margin > 0.0:  # the margin closed every way: plan without it
+            spec = self.spec_ = self._planning_map(world, margin=False)
+            self._planner = DStarLite(spec.costmap)
+            self._set_plan(spec.start)
         start = (float(spec.start[0]), float(spec.start[1]))
         random_start = False
         if self.random_start > 0.0 and self._plan_xy is not None and len(self._plan_xy) > 2 \
@@ -563,7 +592,7 @@ class NavigationEnv(gym.Env):
         if not self._private_costmap:
             # The cached spec (and its cost map) is shared by every environment on this
             # episode: change a private copy, with a planner of its own on it.
-            cm = build_cost_map(self.spec_.terrain, self.spec_.costmap.params)
+            cm = build_cost_map(self.spec_.costmap.terrain, self.spec_.costmap.params)
             self.spec_ = dataclasses.replace(self.spec_, costmap=cm)
             self._planner = DStarLite(cm)
             self._plan_xy = None
@@ -572,7 +601,10 @@ class NavigationEnv(gym.Env):
             self._core_key = None  # the core's grids change too: the next reset builds a fresh one
         cm = self.spec_.costmap
         changed = cm.set_obstacles(cells, value)
-        self._core.update_cells(changed, cm.domain.ravel()[changed], cm.lethal.ravel()[changed])
+        lethal = cm.lethal.ravel()[changed].astype(bool)
+        if self._margin.size:  # the plan's margin cells are not the simulator's (unless set here)
+            lethal &= ~(np.isin(changed, self._margin) & ~np.isin(changed, np.asarray(cells).ravel()))
+        self._core.update_cells(changed, cm.domain.ravel()[changed], lethal)
         if self.planner == "dstar":
             self._planner.update(changed)
             self._planner.move_start((st.x, st.y))
@@ -605,6 +637,31 @@ def _plan_params(plan_costmap: Any) -> dict[str, float]:
     except ValueError as exc:
         raise ValueError(f"plan_costmap: {exc}") from exc
     return out
+
+
+def margin_cells(costmap: Any, margin: float, keep: Sequence[Sequence[float]] = ()) -> np.ndarray:
+    """Flat indices of the free cells of ``costmap`` whose centres lie within ``margin`` (m)
+    of a lethal cell's centre, leaving out those within 1 m of a point of ``keep`` (the
+    start and the goal, which must stay reachable): ``NavigationEnv(plan_margin=...)``."""
+    lethal = np.asarray(costmap.lethal, dtype=bool)
+    g = costmap.geometry
+    res = float(g.resolution)
+    r = int(math.floor(margin / res))
+    near = lethal.copy()
+    ny, nx = lethal.shape
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            if (dy == 0 and dx == 0) or math.hypot(dy, dx) * res > margin:
+                continue
+            src = lethal[max(0, -dy):ny - max(0, dy), max(0, -dx):nx - max(0, dx)]
+            near[max(0, dy):ny - max(0, -dy), max(0, dx):nx - max(0, -dx)] |= src
+    ring = near & ~lethal
+    if keep:
+        yy, xx = np.mgrid[0:ny, 0:nx]
+        px, py = g.x0 + (xx + 0.5) * res, g.y0 + (yy + 0.5) * res
+        for q in keep:
+            ring &= np.hypot(px - float(q[0]), py - float(q[1])) > 1.0
+    return np.flatnonzero(ring).astype(np.int64)
 
 
 def greedy_path(costmap: Any, start: Sequence[float], goal: Sequence[float], horizon: int) -> np.ndarray:

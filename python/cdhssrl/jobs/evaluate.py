@@ -14,9 +14,13 @@ PAPER_METRICS = ("SR", "CR", "SVR", "APL", "ANT", "EC", "SSI", "CTS")
 
 
 def load_method(checkpoint: str | Path | None = None, *, method: str | None = None, device: str = "cpu",
-                benchmark: str | None = None, task: str | None = None, dynamics: str | None = None) -> tuple[Any, Any]:
+                benchmark: str | None = None, task: str | None = None, dynamics: str | None = None,
+                preset: str | None = None) -> tuple[Any, Any]:
     """``(method, config)`` from a checkpoint (its stored configuration, with the given
-    benchmark / task / dynamics overriding it) or an untrained method by name.
+    benchmark / task / dynamics overriding it) or an untrained method by name, in the
+    environment of ``preset`` (its ``env`` options, e.g. the quick preset's plan map, so
+    that the method runs where the learned ones were trained; default ``smoke``: the
+    environment's defaults).
 
     Raises:
         ValueError: a corrupt or mismatched checkpoint, an unknown method, or a method that
@@ -26,12 +30,14 @@ def load_method(checkpoint: str | Path | None = None, *, method: str | None = No
     from ..training import load_agent, load_config, make_env_factory, resolve_device
 
     if checkpoint is not None:
+        if preset is not None:
+            raise ValueError("preset: a checkpoint runs in its own stored environment; --preset goes with --method")
         m = load_agent(checkpoint, device=device, benchmark=benchmark, task=task, dynamics=dynamics)
         return m, m.config
     if method is None:
         raise ValueError("method: give a checkpoint or a method name")
     cfg = load_config(None, method=method, benchmark=benchmark or "crossdomain", task=task, dynamics=dynamics or "ode",
-                      device=device, preset="smoke")
+                      device=device, preset=preset or "smoke")
     cls = get_agent(cfg.method)
     if cls.trainable:
         raise ValueError(f"method: {cfg.method!r} must be trained first; evaluate its checkpoint with --checkpoint")

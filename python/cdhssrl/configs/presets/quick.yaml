@@ -46,3 +46,9 @@ env:
   # 0.63 -> 0.68 SR over 5 seeds; the reference controller, which has its own clearance
   # smoother, 0.88 -> 0.89). The world, its lethal cells and domains are unchanged.
   plan_costmap: {slope_inflation_radius: 1.5, inflation_radius: 1.5, cost_scaling_factor: 3.0}
+  # plans keep 1.5 m from every lethal cell (marked as obstacles on the plan's map only; no
+  # margin if that closes every way): the one-cell gaps between lethal bank cells that a plan
+  # threads and a hull a few degrees off the line gets pinned in are closed (docs/benchmarks.md,
+  # issue #9: the shipped checkpoint 0.80 -> 0.95 SR without retraining, the reference
+  # controller 0.89 -> 0.95, 100 test episodes)
+  plan_margin: 1.5
