@@ -4,7 +4,8 @@ controller on CrossDomain-v0 (the three tasks mixed, ode backend), 5 seeds.
 For each method and seed: ``cdhssrl train --preset quick`` (the preset's environment
 steps), then ``cdhssrl eval`` of its best validation checkpoint on the first ``--episodes``
 test episodes. The reference controller needs no training: it is evaluated once on the
-same episodes (it is deterministic; its seed only matters with perception noise).
+same episodes, in the quick preset's environment (``cdhssrl eval --preset quick``; it is
+deterministic, its seed only matters with perception noise).
 Runs go through ``--jobs`` worker processes (one core each). A run that already has test
 metrics under ``--out`` is not redone, and an interrupted training resumes from its last
 checkpoint (``train --resume``), so the same command continues a stopped sweep. The table aggregates the
@@ -59,9 +60,10 @@ def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None,
                       "--out", str(run / "test"))
         else:
             t_train, res = 0.0, {}
+            # in the quick preset's environment (its plan map), where the learned methods run
             ev = _cli("eval", "--method", "reference", "--benchmark", "crossdomain", "--task", "mixed",
-                      "--dynamics", "ode", "--split", "test", "--episodes", str(episodes), "--seed", str(seed),
-                      "--out", str(run / "test"))
+                      "--dynamics", "ode", "--preset", "quick", "--split", "test", "--episodes", str(episodes),
+                      "--seed", str(seed), "--out", str(run / "test"))
         subprocess.run(ev, stdout=fh, stderr=subprocess.STDOUT, check=True)
     m = json.loads((run / "test" / "metrics.json").read_text())["metrics"]
     return {"method": method, "seed": seed, "metrics": m, "train_s": t_train, "total_s": time.time() - t0,

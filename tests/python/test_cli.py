@@ -140,6 +140,23 @@ def test_eval_reference_then_render(tmp_path, capsys) -> None:
     assert "out of range" in capsys.readouterr().err
 
 
+def test_eval_preset_gives_an_untrained_method_the_presets_environment(tmp_path, capsys) -> None:
+    from cdhssrl.jobs.evaluate import load_method
+    from cdhssrl.training import load_preset
+
+    _, plain = load_method(method="reference")
+    _, quick = load_method(method="reference", preset="quick")
+    assert plain.env == {} and quick.env == load_preset("quick")["env"] and quick.env["plan_margin"] > 0
+    out = tmp_path / "eval"
+    assert main(["eval", "--method", "reference", "--preset", "quick", "--episodes", "1", "--dynamics", "planar",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "metrics.json").read_text())["env"] == quick.env  # recorded with the metrics
+    assert main(["eval", "--method", "reference", "--preset", "fast", "--out", str(out)]) == 2
+    assert "preset" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="preset"):
+        load_method("some.pt", preset="quick")
+
+
 def test_train_reference_and_eval_its_checkpoint(tmp_path, capsys) -> None:
     run = tmp_path / "run"
     assert main(["train", "--benchmark", "land", "--method", "reference", "--preset", "smoke", "--dynamics",

@@ -145,7 +145,9 @@ def run_demo(out_dir: str | os.PathLike[str] = "out/demo", seed: int = 0, steps:
         sources.append(("CD-HSSRL (shipped quick-preset checkpoint)", m2, c2))
     else:
         print(f"    no shipped checkpoint at {SHIPPED}")
-    m3, c3 = load_method(None, method="reference", benchmark="crossdomain", task="mixed", dynamics="ode")
+    # the reference in the quick preset's environment (its plan map), where the checkpoints run
+    m3, c3 = load_method(None, method="reference", benchmark="crossdomain", task="mixed", dynamics="ode",
+                         preset="quick")
     sources.append(("reference controller", m3, c3))
     for k, (label, meth, conf) in enumerate(sources):
         t0 = time.perf_counter()
@@ -166,15 +168,18 @@ def run_demo(out_dir: str | os.PathLike[str] = "out/demo", seed: int = 0, steps:
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, total {time.perf_counter() - t_start:.0f} s.", "",
              "## Evaluation", "",
              f"crossdomain, test split, the first {episodes} episodes (the three tasks in turn), ode backend. "
-             "Metrics as defined in `cdhssrl.metrics` (paper Eq. 23-30).", "",
+             "Metrics as defined in `cdhssrl.metrics` (paper Eq. 23-30). Every method runs in the environment "
+             "of its own configuration; the reference controller in the quick preset's (the plan map of the "
+             "learned methods).", "",
              "| method | " + " | ".join(PAPER_METRICS) + " |", "|---|" + "---|" * len(PAPER_METRICS)]
     for r in results:
         mm = r["metrics_raw"]
         lines.append(f"| {r['label']} | " + " | ".join(_fmt(mm[k]) for k in PAPER_METRICS) + " |")
     lines += ["", f"This run trained for {res.steps} environment steps ({res.wall_time:.0f} s): far too few for "
               "the method to learn the task; it shows the pipeline end to end. The shipped checkpoint is the "
-              "checkpoint with the best validation SR of the quick-preset experiment (benchmarks/quick_experiment.py); "
-              "docs/benchmarks.md has its figures over seeds with 95 % intervals."]
+              "checkpoint with the best validation SR of the quick-preset experiment (benchmarks/quick_experiment.py): "
+              "the best of its seeds, not a typical run; docs/benchmarks.md has the figures over seeds with 95 % "
+              "intervals."]
     if manifest:
         lines += ["", "Shipped checkpoint: `" + str(SHIPPED.name) + "`, made by `" + str(manifest.get("command")) +
                   f"` (seed {manifest.get('seed')}, commit {manifest.get('commit')}); selected by "

@@ -64,7 +64,7 @@ def evaluate_to(out: str | Path, method: Any, cfg: Any, *, split: str = "test", 
     out = Path(out)
     label = label or cfg.method
     summary = {"method": cfg.method, "label": label, "benchmark": cfg.benchmark, "task": cfg.task,
-               "dynamics": cfg.dynamics, "split": split, "episodes": len(logs), "seed": seed,
+               "dynamics": cfg.dynamics, "split": split, "episodes": len(logs), "seed": seed, "env": env_kwargs,
                "metrics": {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}}
     atomic_write_json(out / "metrics.json", summary)
     table = markdown_table([{"method": label, **{k: m[k] for k in PAPER_METRICS}}], ["method", *PAPER_METRICS])
