@@ -180,3 +180,28 @@ def test_plan_margin_is_the_plans_only() -> None:
     for bad in (-0.1, "1", True, float("nan"), 6.0):
         with pytest.raises(ValueError, match="plan_margin"):
             NavigationEnv("crossdomain", plan_margin=bad)
+
+
+def test_a_replan_from_inside_the_margin_leads_out() -> None:
+    """The robot in a margin cell (a lethal start for D* Lite): the margin around it is
+    cleared and the replan succeeds from there; without that the old plan would stay."""
+    env = NavigationEnv("crossdomain", task="mixed", split="test", plan_margin=1.5)
+    env.reset(seed=0, options={"episode": 39})
+    cm = env.spec_.costmap
+    g = cm.geometry
+    margin = env._margin.copy()
+    # the margin cell nearest the plan among those 1 m or more from it (where a robot that
+    # drifted off the plan would stand)
+    my, mx = np.divmod(margin, g.nx)
+    xy = np.stack([g.x0 + (mx + 0.5) * g.resolution, g.y0 + (my + 0.5) * g.resolution], 1)
+    d_plan = np.min(np.hypot(xy[:, None, 0] - env.plan_xy[None, :, 0], xy[:, None, 1] - env.plan_xy[None, :, 1]), 1)
+    k = int(np.argmin(np.where(d_plan >= 1.0, d_plan, np.inf)))
+    p = (float(xy[k, 0]), float(xy[k, 1]))
+    assert cm.lethal[my[k], mx[k]]
+    old = env.plan_xy
+    env._planner.move_start(p)
+    env._set_plan(p)
+    assert env.plan_xy is not old and math.hypot(env.plan_xy[0, 0] - p[0], env.plan_xy[0, 1] - p[1]) <= g.resolution
+    assert not cm.lethal[my[k], mx[k]] and env._margin.size < margin.size  # cleared around the robot only
+    left = np.isin(margin, env._margin)
+    assert (np.hypot(xy[left, 0] - p[0], xy[left, 1] - p[1]) > 1.5).all()

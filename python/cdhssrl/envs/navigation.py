@@ -146,7 +146,9 @@ class NavigationEnv(gym.Env):
             hull 0.42 m wide, a few degrees off the line, cannot. Only the plan sees the
             margin: the simulator, its forbidden cells and the safety rows keep the
             episode's own map. If no path exists with the margin, the plan is made without
-            it. Obstacles added later by :meth:`update_obstacles` get no margin.
+            it; when the robot replans from inside the margin, the margin cells within
+            ``plan_margin`` of it are cleared first (a lethal start has no plan).
+            Obstacles added later by :meth:`update_obstacles` get no margin.
         random_start_yaw: (rad, in [0, pi], default 0) a random start's heading is the
             plan's plus a uniform draw from ``[-random_start_yaw, random_start_yaw]`` (pi:
             any heading), so that training also sees the robot facing a shore, an obstacle
@@ -335,8 +337,28 @@ class NavigationEnv(gym.Env):
         return _core.envs.EnvCore(spec.terrain, spec.costmap.domain, spec.costmap.lethal, self._robot,
                                   self._sim_cfg, self._params)
 
+    def _leave_margin(self, p: tuple[float, float]) -> None:
+        """A robot that stands in a ``plan_margin`` cell would be a lethal start for the
+        planner (no plan from there): the margin cells within ``plan_margin`` of it are
+        cleared from the plan's map (for the rest of the episode), so the plan leads out."""
+        cm = self.spec_.costmap
+        g = cm.geometry
+        ix = int(math.floor((p[0] - g.x0) / g.resolution))
+        iy = int(math.floor((p[1] - g.y0) / g.resolution))
+        if not (0 <= ix < g.nx and 0 <= iy < g.ny) or not np.isin(iy * g.nx + ix, self._margin):
+            return
+        my, mx = np.divmod(self._margin, g.nx)
+        near = np.hypot(g.x0 + (mx + 0.5) * g.resolution - p[0],
+                        g.y0 + (my + 0.5) * g.resolution - p[1]) <= self.plan_margin
+        changed = cm.set_obstacles(self._margin[near], 0)
+        self._margin = self._margin[~near]
+        if self.planner == "dstar":
+            self._planner.update(changed)
+
     def _set_plan(self, start: tuple[float, float]) -> None:
         assert self.spec_ is not None and self._planner is not None
+        if self._margin.size:
+            self._leave_margin(start)
         if self.planner == "greedy":
             cells = greedy_path(self.spec_.costmap, start, self.spec_.goal, self.greedy_horizon)
             if len(cells) >= 2 and self.spec_.costmap.lethal[cells[0, 0], cells[0, 1]]:
