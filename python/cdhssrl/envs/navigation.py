@@ -343,13 +343,10 @@ class NavigationEnv(gym.Env):
         cleared from the plan's map (for the rest of the episode), so the plan leads out."""
         cm = self.spec_.costmap
         g = cm.geometry
-        ix = int(math.floor((p[0] - g.x0) / g.resolution))
-        iy = int(math.floor((p[1] - g.y0) / g.resolution))
+        iy, ix = cm.terrain.world_to_cell(p[0], p[1])
         if not (0 <= ix < g.nx and 0 <= iy < g.ny) or not np.isin(iy * g.nx + ix, self._margin):
             return
-        my, mx = np.divmod(self._margin, g.nx)
-        near = np.hypot(g.x0 + (mx + 0.5) * g.resolution - p[0],
-                        g.y0 + (my + 0.5) * g.resolution - p[1]) <= self.plan_margin
+        near = _centre_distance(g, self._margin, p) <= self.plan_margin
         changed = cm.set_obstacles(self._margin[near], 0)
         self._margin = self._margin[~near]
         if self.planner == "dstar":
@@ -434,11 +431,10 @@ class NavigationEnv(gym.Env):
             episode = int(self._ids[int(self.np_random.integers(len(self._ids)))])
         world = episode_spec(self._world_opts, episode)
         # the plan's map (plan_costmap, plan_margin) is a copy; the simulator gets the world's
+        self._margin = np.zeros(0, dtype=np.int64)
         spec = self._planning_map(world) if self._plan_params or self.plan_margin > 0.0 else world
         self.spec_ = spec
         self._private_costmap = False
-        if spec is world:
-            self._margin = np.zeros(0, dtype=np.int64)
         self._params.max_steps = self._episode_max_steps(spec)
         core = self._make_core(world)
         core.set_vessels(spec.vessels)
@@ -677,13 +673,17 @@ def margin_cells(costmap: Any, margin: float, keep: Sequence[Sequence[float]] = 
                 continue
             src = lethal[max(0, -dy):ny - max(0, dy), max(0, -dx):nx - max(0, dx)]
             near[max(0, dy):ny - max(0, -dy), max(0, dx):nx - max(0, -dx)] |= src
-    ring = near & ~lethal
-    if keep:
-        yy, xx = np.mgrid[0:ny, 0:nx]
-        px, py = g.x0 + (xx + 0.5) * res, g.y0 + (yy + 0.5) * res
-        for q in keep:
-            ring &= np.hypot(px - float(q[0]), py - float(q[1])) > 1.0
-    return np.flatnonzero(ring).astype(np.int64)
+    cells = np.flatnonzero(near & ~lethal).astype(np.int64)
+    for q in keep:
+        cells = cells[_centre_distance(g, cells, q) > 1.0]
+    return cells
+
+
+def _centre_distance(geometry: Any, cells: np.ndarray, p: Sequence[float]) -> np.ndarray:
+    """Distances (m) from the point ``p`` to the centres of the flat ``cells`` of a grid."""
+    iy, ix = np.divmod(np.asarray(cells, dtype=np.int64), geometry.nx)
+    r = float(geometry.resolution)
+    return np.hypot(geometry.x0 + (ix + 0.5) * r - float(p[0]), geometry.y0 + (iy + 0.5) * r - float(p[1]))
 
 
 def greedy_path(costmap: Any, start: Sequence[float], goal: Sequence[float], horizon: int) -> np.ndarray:
