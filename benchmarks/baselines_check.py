@@ -15,6 +15,17 @@ Usage::
         --benchmarks water land --preset quick --seeds 0 1 2 --episodes 20 --out out/bench/baselines_check.json
 
 ``--agent '{"her_k": 0}'`` overrides agent settings of every method (an ablation).
+
+``--runs DIR`` trains nothing: it reads the test results of runs already trained and
+evaluated by ``benchmarks/quick_experiment.py`` (``DIR/<method>/seed<k>/test/metrics.json``,
+crossdomain, the quick preset) and runs the random and stand-still policies on the same
+test episodes, in the same environment (the preset's ``env`` options), for the comparison::
+
+    python benchmarks/baselines_check.py --runs runs/b11m --benchmarks crossdomain --preset quick \
+        --dynamics ode --methods ippo ddqn ... --seeds 0 1 2 --out out/bench/baselines_check_b11m.json
+
+Every policy is evaluated in the preset's environment (its ``env`` options, e.g. the quick
+preset's plan margin), the one the methods were trained in.
 """
 
 from __future__ import annotations
@@ -46,11 +57,41 @@ def _summary(logs: list[Any]) -> dict[str, float]:
             "return": float(np.mean([float(np.sum(log.rewards)) for log in logs]))}
 
 
-def _eval(controller: Any, benchmark: str, episodes: int, dynamics: str, stall: int | None) -> dict[str, float]:
+def _env_kwargs(preset: str, benchmark: str, dynamics: str) -> tuple[str | None, dict[str, Any]]:
+    """The task and the environment options of ``preset`` (what its trainings ran in)."""
+    from cdhssrl.training import load_config
+
+    cfg = load_config(None, method="reference", preset=preset, benchmark=benchmark, dynamics=dynamics,
+                      task="mixed" if benchmark == "crossdomain" else None)
+    return cfg.task, {k: v for k, v in cfg.env.items() if k != "episodes"}
+
+
+def _eval(controller: Any, benchmark: str, episodes: int, dynamics: str, stall: int | None,
+          preset: str) -> dict[str, float]:
     from cdhssrl.evaluation import evaluate
 
+    task, env = _env_kwargs(preset, benchmark, dynamics)
+    if task is not None:
+        env["task"] = task
+    env.pop("mode_control", None)
     return _summary(evaluate(controller, benchmark, split="test", episodes=episodes, dynamics=dynamics,
-                             mode_control="auto", stall_steps=stall))
+                             mode_control="auto", stall_steps=stall, **env))
+
+
+def _from_run(root: Path, method: str, benchmark: str, seed: int, episodes: int, dynamics: str) -> dict[str, float]:
+    """A finished run's test result (``quick_experiment.py``): checked against the check's
+    benchmark, dynamics, split and episode count, so that it compares like with like."""
+    path = root / method / f"seed{seed}" / "test" / "metrics.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"runs: {path} does not exist (train and evaluate it with quick_experiment.py)")
+    d = json.loads(path.read_text())
+    want = {"benchmark": benchmark, "dynamics": dynamics, "split": "test", "episodes": episodes}
+    bad = {k: d.get(k) for k, v in want.items() if d.get(k) != v}
+    if bad:
+        raise ValueError(f"runs: {path} has {bad}; this check wants {want}")
+    m = d["metrics"]
+    return {"SR": float(m["SR"]), "CR": float(m["CR"]), "return": float(m["mean_return"]), "train_s": float("nan"),
+            "steps": -1}
 
 
 def _method(method: str, benchmark: str, seed: int, args: argparse.Namespace) -> dict[str, float]:
@@ -70,8 +111,11 @@ def _method(method: str, benchmark: str, seed: int, args: argparse.Namespace) ->
         res = train(cfg, progress=False)
         wall = time.perf_counter() - t
         agent = load_agent(res.last_checkpoint)
+        env = {k: v for k, v in cfg.env.items() if k != "episodes"}
+        if cfg.task is not None:
+            env["task"] = cfg.task
         logs = evaluate(agent, benchmark, split="test", episodes=args.episodes, dynamics=args.dynamics,
-                        stall_steps=args.stall_steps)
+                        stall_steps=args.stall_steps, **env)
         out = _summary(logs)
         out["train_s"] = wall
         out["steps"] = int(res.steps)
@@ -93,8 +137,12 @@ def main() -> None:
                     help="stop a test episode (a failure) after this many steps without progress (default: never)")
     ap.add_argument("--agent", default=None,
                     help="a JSON object of agent settings for every method, e.g. '{\"her_k\": 0}' (ph_drl)")
+    ap.add_argument("--runs", default=None, metavar="DIR",
+                    help="train nothing: read the methods' test results from this quick_experiment.py folder")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
     args = ap.parse_args()
+    if args.runs is not None and not Path(args.runs).is_dir():
+        ap.error(f"--runs: {args.runs} is not a folder")
     if args.agent is not None:
         try:
             args.agent = json.loads(args.agent)
@@ -108,20 +156,27 @@ def main() -> None:
 
     rows: list[dict[str, Any]] = []
     for bench in args.benchmarks:
-        ref = {"random": _eval(lambda: RandomPolicy(seed=0), bench, args.episodes, args.dynamics, args.stall_steps),
-               "stand_still": _eval(StandStill, bench, args.episodes, args.dynamics, args.stall_steps)}
+        if args.runs is not None:  # fail on a missing or mismatched run before the long evaluations
+            for method in args.methods:
+                for s in args.seeds:
+                    _from_run(Path(args.runs), method, bench, s, args.episodes, args.dynamics)
+        ref = {"random": _eval(lambda: RandomPolicy(seed=0), bench, args.episodes, args.dynamics, args.stall_steps,
+                               args.preset),
+               "stand_still": _eval(StandStill, bench, args.episodes, args.dynamics, args.stall_steps, args.preset)}
         for name, r in ref.items():
             rows.append({"benchmark": bench, "method": name, "seeds": [r], **r})
             print(f"{bench:>12} {name:>12}: SR {r['SR']:.2f} CR {r['CR']:.2f} return {r['return']:.1f}", flush=True)
         for method in args.methods:
-            per = [_method(method, bench, s, args) for s in args.seeds]
+            per = [_from_run(Path(args.runs), method, bench, s, args.episodes, args.dynamics) if args.runs is not None
+                   else _method(method, bench, s, args) for s in args.seeds]
             mean = {k: float(np.mean([p[k] for p in per])) for k in ("SR", "CR", "return")}
             beats = {name: bool(mean["return"] > r["return"] and mean["SR"] >= r["SR"]) for name, r in ref.items()}
             rows.append({"benchmark": bench, "method": method, "seeds": per, **mean, "beats": beats})
             rets = [p["return"] for p in per]
             print(f"{bench:>12} {method:>12}: SR {mean['SR']:.2f} CR {mean['CR']:.2f} return {mean['return']:.1f} "
                   f"[{min(rets):.1f}, {max(rets):.1f}] beats random {beats['random']}, stand-still "
-                  f"{beats['stand_still']} ({len(per)} seeds, {np.mean([p['train_s'] for p in per]):.0f} s training)",
+                  f"{beats['stand_still']} ({len(per)} seeds"
+                  + (")" if args.runs else f", {np.mean([p['train_s'] for p in per]):.0f} s training)"),
                   flush=True)
     print("\n| benchmark | method | SR | CR | mean return | beats random | beats stand-still |\n|---|---|---|---|---|---|---|")
     for r in rows:

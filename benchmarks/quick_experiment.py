@@ -36,7 +36,7 @@ def _cli(*args: str) -> list[str]:
 
 
 def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None,
-            config: str | None = None) -> dict[str, Any]:
+            config: str | None = None, keep_checkpoints: bool = False) -> dict[str, Any]:
     run = out / method / f"seed{seed}"
     done = _finished(out, [(method, seed)])
     if done:  # evaluated in an earlier invocation: the sweep resumes where it stopped
@@ -52,6 +52,8 @@ def run_one(method: str, seed: int, out: Path, episodes: int, steps: int | None,
                 cmd += ["--steps", str(steps)]
             if config is not None:
                 cmd += ["--config", config]
+            if keep_checkpoints:
+                cmd += ["--keep-checkpoints"]
             subprocess.run(cmd, stdout=fh, stderr=subprocess.STDOUT, check=True)
             t_train = time.time() - t0
             res = json.loads((run / "results.json").read_text())
@@ -96,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default=None,
                     help="a YAML file of TrainConfig keys over the quick preset (e.g. agent: {...})")
     ap.add_argument("--no-reference", action="store_true")
+    ap.add_argument("--keep-checkpoints", action="store_true",
+                    help="keep every validated state (checkpoints/step_*.pt) for learning_report.py --test-curve")
     ap.add_argument("--out", default="runs/quick")
     ap.add_argument("--report-only", action="store_true",
                     help="train and evaluate nothing: aggregate the finished runs found under --out")
@@ -111,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         results = _finished(out, todo)
         todo = []
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futs = [pool.submit(run_one, m, s, out, args.episodes, args.steps, args.config) for m, s in todo]
+        futs = [pool.submit(run_one, m, s, out, args.episodes, args.steps, args.config,
+                            args.keep_checkpoints) for m, s in todo]
         for f in futs:
             try:
                 r = f.result()

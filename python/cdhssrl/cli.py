@@ -73,6 +73,8 @@ def _add_train_parser(sub: Any) -> None:
     p.add_argument("--checkpoint-every", type=int, help="steps between checkpoints")
     p.add_argument("--out", dest="out_dir", help="run folder (default runs/<benchmark>/<method>/seed<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")
+    p.add_argument("--keep-checkpoints", action="store_true",
+                   help="also keep every validated state as checkpoints/step_<step>.pt (a test-split learning curve)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -237,7 +239,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
             "eval_every", "eval_episodes", "checkpoint_every", "out_dir")
     cfg = load_config(args.config, **{k: getattr(args, k) for k in keys})
     result = train(cfg, resume=args.resume, progress=not args.quiet,
-                   command=["cdhssrl", *(sys.argv[1:] if sys.argv else [])])
+                   command=["cdhssrl", *(sys.argv[1:] if sys.argv else [])], keep_checkpoints=args.keep_checkpoints)
     best = result.best_metrics or {}
     print(f"trained {result.method} for {result.steps} steps"
           + (f" (resumed from {result.resumed_from})" if result.resumed_from is not None else "")

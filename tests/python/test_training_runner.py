@@ -52,6 +52,20 @@ def test_same_seed_same_run_and_outputs(tmp_path) -> None:
         train(_cfg(tmp_path / "a"), progress=False)
 
 
+def test_keep_checkpoints_keeps_each_validated_state(tmp_path) -> None:
+    res = train(_cfg(tmp_path / "k"), progress=False, keep_checkpoints=True)
+    kept = sorted((tmp_path / "k" / "checkpoints").glob("step_*.pt"))
+    # one per validation (eval_every 60 of 120 steps), none for the checkpoints in between
+    assert [p.name for p in kept] == ["step_000000060.pt", "step_000000120.pt"]
+    first, last = (load_checkpoint(p) for p in kept)
+    assert first["step"] == 60 and last["step"] == 120
+    assert torch.equal(last["state"]["w"], load_checkpoint(res.last_checkpoint)["state"]["w"])
+    assert not torch.equal(first["state"]["w"], last["state"]["w"])
+    assert first["metrics"] and "val/SR" in first["metrics"]
+    train(_cfg(tmp_path / "n"), progress=False)
+    assert not (tmp_path / "n" / "checkpoints").exists()
+
+
 def test_resume_continues_and_extends(tmp_path) -> None:
     full = train(_cfg(tmp_path / "full"), progress=False)
     part = train(_cfg(tmp_path / "part", total_steps=80), progress=False)

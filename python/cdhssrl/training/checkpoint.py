@@ -14,6 +14,10 @@ a file that is truncated, or altered anywhere, fails to load with a ValueError n
 in order: val success rate, then val mean return). Every file is written to a temporary
 name, synced and renamed over the old one (``os.replace``), so a kill at any moment
 leaves the previous complete file or the new one.
+
+With ``keep_evaluated`` every validated state is also kept as
+``checkpoints/step_<step>.pt`` (same format), e.g. for a learning curve on the test split
+drawn after training (``benchmarks/learning_report.py --test-curve``).
 """
 
 from __future__ import annotations
@@ -142,11 +146,13 @@ class CheckpointManager:
         signature: ``{"obs_dim": ..., "action": ...}`` of the run's environments (checked on load).
         command: the command line (default ``sys.argv``).
         best_keys: validation metrics choosing ``best.pt``.
+        keep_evaluated: also keep every validated state as ``checkpoints/step_<step>.pt``.
     """
 
     def __init__(self, run_dir: str | Path, *, method: str, config: Any = None,
                  signature: Mapping[str, Any] | None = None, command: Sequence[str] | None = None,
-                 best_keys: Sequence[str] = BEST_KEYS) -> None:
+                 best_keys: Sequence[str] = BEST_KEYS, keep_evaluated: bool = False) -> None:
+        self.keep_evaluated = bool(keep_evaluated)
         self.run_dir = Path(run_dir)
         self.method = method
         self.config = config
@@ -165,6 +171,10 @@ class CheckpointManager:
     @property
     def best_path(self) -> Path:
         return self.run_dir / "best.pt"
+
+    def kept_path(self, step: int) -> Path:
+        """Where ``keep_evaluated`` keeps the validated state of ``step``."""
+        return self.run_dir / "checkpoints" / f"step_{int(step):09d}.pt"
 
     @property
     def manifest_path(self) -> Path:
@@ -201,6 +211,9 @@ class CheckpointManager:
         atomic_write_bytes(self.last_path, data)
         if is_best:
             atomic_write_bytes(self.best_path, data)
+        if self.keep_evaluated and score is not None:
+            self.kept_path(step).parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(self.kept_path(step), data)
         self.write_manifest(int(step))
         return self.last_path
 

@@ -9,6 +9,7 @@ run folder holds::
 
     config.json  manifest.json  last.pt  best.pt  progress.csv  eval.csv  tb/events.out.tfevents.*
     results.json (at the end)
+    checkpoints/step_<step>.pt (every validated state; with ``keep_checkpoints``)
 
 Resume (``resume=True``) loads ``last.pt`` (checking method, spaces and config hash),
 restores the method's state and continues; rows and events logged after that checkpoint
@@ -139,7 +140,8 @@ def _scalars(d: Mapping[str, Any]) -> dict[str, float]:
 
 
 def train(config: TrainConfig, *, resume: bool = False, progress: bool = True,
-          command: Sequence[str] | None = None, stream: TextIO | None = None) -> RunResult:
+          command: Sequence[str] | None = None, stream: TextIO | None = None,
+          keep_checkpoints: bool = False) -> RunResult:
     """Trains ``config.method`` (see the module docstring).
 
     Args:
@@ -147,6 +149,9 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True,
         resume: continue from ``<run_dir>/last.pt`` (a new run if there is none).
         progress: show the progress bar (stderr, or ``stream``).
         command: the command line recorded in the manifest (default ``sys.argv``).
+        keep_checkpoints: also keep the state of every validation as
+            ``checkpoints/step_<step>.pt`` (for a test-split learning curve after training;
+            not part of the configuration: it changes no result).
 
     Raises:
         ValueError: a bad configuration, a run folder that already holds a checkpoint
@@ -181,7 +186,8 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True,
     probe = env_factory("val")
     signature = env_signature(probe)
     probe.close()
-    ckpt = CheckpointManager(run_dir, method=config.method, config=config, signature=signature, command=command)
+    ckpt = CheckpointManager(run_dir, method=config.method, config=config, signature=signature, command=command,
+                             keep_evaluated=keep_checkpoints)
     resumed_from: int | None = None
     runner_state: dict[str, Any] = {}
     t_start = time.monotonic()
