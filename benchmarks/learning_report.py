@@ -11,6 +11,9 @@
   SR on the same episodes (the first ``--curve-episodes`` of its test run) as a line. The
   checkpoints are chosen by nothing: every one is drawn, so the curve is not a selection
   on the test split.
+* ``selection_val<N>.json`` (``--select-episodes N``): each run's kept checkpoint with the
+  best SR on the first N validation episodes and its test SR (a larger validation set than
+  the run's own ``eval_episodes``; the test split chooses nothing).
 * ``trajectories_<method>_<k>.png``: the first ``--panels`` test episodes of the run with
   the best validation SR, one figure per episode, drawn over the episode's own terrain
   (domain map and obstacles underneath), the path coloured by mode.
@@ -83,15 +86,51 @@ def _curve(root: Path, methods: list[str], out: Path) -> Path:
     return path
 
 
-def _eval_kept(ckpt: Path, episodes: int) -> Path:
-    """Test metrics of one kept checkpoint on the first ``episodes`` test episodes (cached)."""
-    out = ckpt.parent.parent / "curve" / f"{ckpt.stem}.test{episodes}"
+def _eval_kept(ckpt: Path, episodes: int, split: str = "test") -> Path:
+    """Metrics of one kept checkpoint on the first ``episodes`` episodes of ``split`` (cached)."""
+    out = ckpt.parent.parent / "curve" / f"{ckpt.stem}.{split}{episodes}"
     metrics = out / "metrics.json"
     if not metrics.exists():
         cmd = [sys.executable, "-c", "import sys; from cdhssrl.cli import main; sys.exit(main())", "eval",
-               "--checkpoint", str(ckpt), "--split", "test", "--episodes", str(episodes), "--out", str(out)]
+               "--checkpoint", str(ckpt), "--split", split, "--episodes", str(episodes), "--out", str(out)]
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     return metrics
+
+
+def _select(root: Path, methods: list[str], out: Path, val_episodes: int, test_episodes: int, jobs: int) -> Path:
+    """Per run, the kept checkpoint with the best SR (then mean return, as ``best.pt``) on
+    the first ``val_episodes`` validation episodes, and its test SR on the first
+    ``test_episodes``: checkpoint selection by a larger validation set than the run's own,
+    with nothing chosen on the test split. Written to ``selection_val<N>.json``."""
+    from cdhssrl.metrics import aggregate
+
+    todo = [(c, n, sp) for m in methods for run in sorted((root / m).glob("seed*"))
+            for c in sorted((run / "checkpoints").glob("step_*.pt")) for n, sp in ((val_episodes, "val"),
+                                                                                (test_episodes, "test"))]
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        list(pool.map(lambda t: _eval_kept(*t), todo))
+    rows = []
+    for m in methods:
+        per = []
+        for run in sorted((root / m).glob("seed*")):
+            cs = sorted((run / "checkpoints").glob("step_*.pt"))
+            if not cs:
+                continue
+            val = {c: json.loads(_eval_kept(c, val_episodes, "val").read_text())["metrics"] for c in cs}
+            best = max(cs, key=lambda c: (val[c]["SR"], val[c]["mean_return"]))
+            test = json.loads(_eval_kept(best, test_episodes, "test").read_text())["metrics"]
+            per.append({"run": run.name, "checkpoint": best.name, "val_SR": val[best]["SR"], "test": test})
+            print(f"{m} {run.name}: {best.name} val SR {val[best]['SR']:.2f} test SR {test['SR']:.2f} "
+                  f"CR {test['CR']:.2f}", flush=True)
+        if per:
+            agg = aggregate([p["test"] for p in per])
+            rows.append({"method": m, "runs": per, "SR": agg["SR"], "CR": agg["CR"]})
+            print(f"{m}: test SR {agg['SR']} CR {agg['CR']} (n={len(per)})", flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"selection_val{val_episodes}.json"
+    path.write_text(json.dumps({"val_episodes": val_episodes, "test_episodes": test_episodes, "rows": rows},
+                               indent=1, default=str))
+    return path
 
 
 def _test_curve(root: Path, methods: list[str], out: Path, episodes: int, jobs: int) -> Path:
@@ -189,15 +228,20 @@ def main() -> None:
     ap.add_argument("--test-curve", action="store_true",
                     help="also the test-SR curve over the runs' kept checkpoints (learning_curve_test.png)")
     ap.add_argument("--curve-episodes", type=int, default=50, help="test episodes per kept checkpoint (default 50)")
+    ap.add_argument("--select-episodes", type=int, default=None, metavar="N",
+                    help="also pick each run's kept checkpoint by SR on the first N val episodes and give its "
+                         "test SR on --curve-episodes (selection_val<N>.json)")
     ap.add_argument("--jobs", type=int, default=2, help="evaluations at a time for --test-curve (default 2)")
     args = ap.parse_args()
-    if args.curve_episodes < 1 or args.jobs < 1:
-        ap.error("--curve-episodes and --jobs must be positive")
+    if args.curve_episodes < 1 or args.jobs < 1 or (args.select_episodes is not None and args.select_episodes < 1):
+        ap.error("--curve-episodes, --select-episodes and --jobs must be positive")
     root = Path(args.root)
     out = Path(args.out) if args.out else root / "figures"
     print(_curve(root, args.methods, out))
     if args.test_curve:
         print(_test_curve(root, args.methods, out, args.curve_episodes, args.jobs))
+    if args.select_episodes is not None:
+        print(_select(root, args.methods, out, args.select_episodes, args.curve_episodes, args.jobs))
     for m in args.methods:
         for f in _trajectories(root, m, out, args.panels):
             print(f)
