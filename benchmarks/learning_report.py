@@ -47,6 +47,23 @@ def _band(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, half
 
 
+def _save_curve(fig, ax, ylabel: str, title: str, legend_loc: str, path: Path) -> Path:
+    """Labels an SR-against-steps axis and writes the figure to ``path``."""
+    import matplotlib.pyplot as plt
+
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc=legend_loc, fontsize=8)
+    ax.set_title(title, fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _curve(root: Path, methods: list[str], out: Path) -> Path:
     import matplotlib
 
@@ -72,18 +89,8 @@ def _curve(root: Path, methods: list[str], out: Path) -> Path:
     if ref.exists():
         sr = json.loads(ref.read_text())["metrics"]["SR"]
         ax.axhline(sr, color="k", ls="--", label=f"reference (test SR {sr:.2f})")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("validation SR")
-    ax.set_ylim(0, 1)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title("crossdomain mixed, ode, quick: mean, 95 % band over seeds", fontsize=10)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "learning_curve.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save_curve(fig, ax, "validation SR", "crossdomain mixed, ode, quick: mean, 95 % band over seeds",
+                       "upper left", out / "learning_curve.png")
 
 
 def _eval_kept(ckpt: Path, episodes: int, split: str = "test") -> Path:
@@ -176,17 +183,9 @@ def _test_curve(root: Path, methods: list[str], out: Path, episodes: int, jobs: 
             sr = float(np.mean([log.success for log in logs[:episodes]]))
             ax.axhline(sr, color="k", ls="--", label=f"reference (SR {sr:.2f})")
             rows.append({"method": "reference", "step": None, "n": 1, "SR_mean": sr})
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel(f"test SR ({episodes} episodes)")
-    ax.set_ylim(0, 1)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
-    ax.set_title("crossdomain mixed, ode, quick: test SR, mean and 95 % band over seeds", fontsize=10)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "learning_curve_test.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = _save_curve(fig, ax, f"test SR ({episodes} episodes)",
+                       "crossdomain mixed, ode, quick: test SR, mean and 95 % band over seeds", "lower right",
+                       out / "learning_curve_test.png")
     (out / "learning_curve_test.json").write_text(json.dumps({"episodes": episodes, "rows": rows}, indent=1))
     return path
 
