@@ -39,16 +39,17 @@ from .store import read_json, read_manifest, run_dir
 __all__ = ["RATES", "ReproduceResult", "RunEstimate", "estimate", "estimate_text", "reproduce"]
 
 #: Per-preset rates of one run on the 2-core machine, two runs at a time (docs/benchmarks.md,
-#: "CD-HSSRL on the agent API (issue #9)" and "Experiment pipeline"; the smoke ones from the
-#: smoke sweep at load 8, where a worker's start dominates): ``train_steps_per_s``
-#: env steps per second of a training over its whole budget (updates and validations
-#: included: quick 600k steps took 15-29 min per run, median 414 steps/s), ``eval_s`` the
+#: "Run of 2026-12-24: the learning curve on the test split" and "Experiment pipeline"; the
+#: smoke ones from the smoke sweep at load 8, where a worker's start dominates):
+#: ``train_steps_per_s`` env steps per second of a training over its whole budget (updates
+#: and validations included: CD-HSSRL's quick 600k steps took 9.3 min per run, about 1,080
+#: steps/s, after the vectorised collection of issue #9), ``eval_s`` the
 #: seconds per test episode of a trained agent and of an untrained controller, and
 #: ``overhead_s`` a worker's start (interpreter, torch import, environment build).
 RATES: dict[str, dict[str, float]] = {
     "smoke": {"train_steps_per_s": 35.0, "eval_s_trained": 6.0, "eval_s_untrained": 0.1, "overhead_s": 6.0},
-    "quick": {"train_steps_per_s": 414.0, "eval_s_trained": 3.0, "eval_s_untrained": 0.7, "overhead_s": 10.0},
-    "paper": {"train_steps_per_s": 414.0, "eval_s_trained": 3.0, "eval_s_untrained": 0.7, "overhead_s": 10.0},
+    "quick": {"train_steps_per_s": 1080.0, "eval_s_trained": 3.0, "eval_s_untrained": 0.7, "overhead_s": 10.0},
+    "paper": {"train_steps_per_s": 1080.0, "eval_s_trained": 3.0, "eval_s_untrained": 0.7, "overhead_s": 10.0},
 }
 
 
