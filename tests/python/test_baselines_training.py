@@ -319,6 +319,24 @@ def test_ph_drl_relabels_with_positions_reached_later_in_the_same_segment():
     assert m._her_added == 3 * covered
 
 
+def test_ph_drl_a_reached_subgoal_ends_the_low_levels_bootstrap():
+    """A real transition whose subgoal is reached is stored terminal: the low level's value
+    does not bootstrap past the end of its option (with the finished subgoal it grew
+    without bound, reach_bonus at every step of hovering)."""
+    def run(radius):
+        _, m = build("ph_drl", env={"max_steps": 25}, subgoal_every=7, her_k=0, learning_starts=100_000,
+                     reach_radius=radius)
+        for _ in range(30):
+            m.train_step()
+        n = len(m.buffer)
+        return m.buffer.terminated[:n], m.buffer.rewards[:n]
+
+    term_all, _ = run(1e3)  # every subgoal is reached by the first step
+    assert len(term_all) > 100 and np.all(term_all == 1.0)
+    term, _ = run(1e-3)  # none is: only the episode's terminations and vanished subgoals end a window
+    assert len(term) > 100 and 0.0 < np.mean(term == 0.0)
+
+
 def test_ph_drl_her_k_0_stores_exactly_the_real_transitions():
     def run(k):
         _, m = build("ph_drl", env={"max_steps": 25}, subgoal_every=7, her_k=k, learning_starts=100_000)

@@ -294,7 +294,8 @@ def test_relabelled_segment_by_hand():
         np.testing.assert_array_equal(rel["obs"][i], obs[t])
         np.testing.assert_array_equal(rel["actions"][i], actions[t])
         np.testing.assert_array_equal(rel["next_obs"][i], next_obs[e])
-        assert rel["terminated"][i] == (1.0 if e == 2 else 0.0)
+        # reaching the relabelled goal ends the option (no bootstrap), as does the episode's end
+        assert rel["terminated"][i] == (1.0 if e == tg or term[e] else 0.0)
     assert seen == {(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)}
     # two cases in numbers: the goal reached by the step itself (success at once), and two steps on
     i0 = np.flatnonzero((rel["source"] == 0) & (rel["goal_index"] == 0))[0]

@@ -104,7 +104,8 @@ def relabel_segment(obs: np.ndarray, actions: np.ndarray, env_rewards: np.ndarra
     step and the step that reaches ``g'`` (``reward_fn``'s ``reached``): the discounted
     sum of ``reward_fn(env_rewards[u], cond_u, pos_after_u, True)`` with ``cond_u =
     subgoal_cond(to_body(poses[u], g'))`` and ``pos_after_u = to_body(poses[u + 1], g')``,
-    ``next_obs[e]``, ``terminated[e]``, ``next_cond = subgoal_cond(to_body(poses[e + 1],
+    ``next_obs[e]``, ``terminated[e]`` or ``g'`` reached at ``e`` (a reached goal ends the
+    low level's option, as a reached subgoal does in :meth:`PHDRL.observe`), ``next_cond = subgoal_cond(to_body(poses[e + 1],
     g'))`` and the discount ``gamma^(e - t + 1)``. Returns these (``obs``, ``actions``,
     ``rewards``, ``next_obs``, ``terminated``, ``cond``, ``next_cond``, ``discount``) and
     ``goals (k L, 2)`` (world), ``source`` (``t``), ``goal_index`` (``t'``), ``last``
@@ -121,6 +122,7 @@ def relabel_segment(obs: np.ndarray, actions: np.ndarray, env_rewards: np.ndarra
     disc = np.ones(M)
     last = src.copy()
     open_ = np.ones(M, dtype=bool)
+    hit = np.zeros(M, dtype=bool)
     cond0 = np.zeros((M, 2), dtype=np.float32)
     alive = np.ones(M, dtype=bool)
     for j in range(int(n_step)):
@@ -137,10 +139,13 @@ def relabel_segment(obs: np.ndarray, actions: np.ndarray, env_rewards: np.ndarra
         ret = np.where(live, ret + disc * r, ret)
         disc = np.where(live, disc * gamma, disc)
         last = np.where(live, uu, last)
+        hit = np.where(live, reached, hit)
         open_ = live & ~reached
     next_cond = subgoal_cond(to_body(poses[last + 1], goals), scale)
+    # reaching the relabelled goal ends the low level's option: no bootstrap past it
+    term = np.asarray(terminated, dtype=bool)[last] | hit
     return {"obs": np.asarray(obs)[src], "actions": np.asarray(actions)[src], "rewards": ret,
-            "next_obs": np.asarray(next_obs)[last], "terminated": np.asarray(terminated, dtype=np.float32)[last],
+            "next_obs": np.asarray(next_obs)[last], "terminated": term.astype(np.float32),
             "cond": cond0, "next_cond": next_cond, "discount": disc.astype(np.float32), "goals": goals,
             "source": src, "goal_index": gi, "last": last}
 
@@ -356,7 +361,13 @@ class PHDRL(FlatAgent):
         next_cond = np.where(alive[:, None], subgoal_cond(pos, self.wp_scale), self._cond).astype(np.float32)
         self._k += 1
         ends = done | reached | gone | (self._k >= hp.subgoal_every)
-        self.nstep.add(step.obs, step.a_exec, r_low, step.real_next, step.terminated, done | ends,
+        # a subgoal reached or gone ends the low level's option: its value does not bootstrap
+        # past it (Levy et al., "Learning Multi-Level Hierarchies with Hindsight", ICLR 2019,
+        # arXiv:1712.00948: discount 0 at an achieved goal). Bootstrapping there with the
+        # finished subgoal let Q grow toward reward_scale (1 + r) / (1 - gamma) (hovering
+        # within reach_radius earns reach_bonus at every step): 1,500 at 600k steps.
+        low_term = step.terminated | reached | gone
+        self.nstep.add(step.obs, step.a_exec, r_low, step.real_next, low_term, done | ends,
                        {"cond": self._cond}, {"next_cond": next_cond})
         if hp.her_k > 0:
             self._hindsight(step, done, ends)
