@@ -254,6 +254,16 @@ def test_report_cells_and_files(reference_sweep) -> None:
     assert "| noise_std=0.3 | future_baseline | 0/2 | pending" in md
     tex = (out / "ref.tex").read_text()
     assert r"\begin{tabular}" in tex and "vA" in tex and r"$\pm$" in tex and r"future\_baseline" in tex
+    # the manifests of the runs used, copied byte for byte beside the tables
+    used = json.loads((out / "report.json").read_text())["specs"][0]["runs"]
+    assert used and sorted(p.name for p in (out / "manifests").iterdir()) == sorted(
+        f"{Path(r).name}.json" for r in used)
+    for r in used:
+        assert (out / "manifests" / f"{Path(r).name}.json").read_bytes() == (root / r / "run.json").read_bytes()
+    stale = out / "manifests" / "gone-run.json"
+    stale.write_text("{}")
+    assert main(["experiment", "report", str(spec), "--runs", str(root), "--out", str(out)]) == 0
+    assert not stale.exists() and len(list((out / "manifests").iterdir())) == len(used)
 
 
 def test_episode_figures_from_a_tables_runs(reference_sweep) -> None:

@@ -21,7 +21,7 @@ from typing import Any
 
 from .._io import atomic_write_bytes, atomic_write_json
 from .spec import Cell, ExperimentSpec, cells, load_spec
-from .store import commit_of, eval_metrics, read_manifest
+from .store import MANIFEST, commit_of, eval_metrics, read_manifest
 
 __all__ = ["SMOKE_LABEL", "MixedVersions", "RunIndex", "build_report", "table_status", "write_report"]
 
@@ -414,7 +414,10 @@ def write_report(specs: Sequence[str | ExperimentSpec], *, runs: str | Path, out
                  preset: str | None = None, allow_mixed: bool = False,
                  code_version: str | None = None) -> list[Path]:
     """Writes ``<out>/<spec>.md``, ``.csv``, ``.tex`` (and ``.png`` / ``.pdf`` for specs with a
-    figure) plus ``<out>/report.json`` (provenance, runs used); returns the files written.
+    figure), ``<out>/report.json`` (provenance, runs used) and ``<out>/manifests/<run>.json``,
+    a copy of the manifest of every run the tables use (command, config, seed, commit, times,
+    host: what a report committed without its runs keeps of them; copies of runs no longer
+    used are removed); returns the files written.
 
     Raises:
         MixedVersions: see :func:`build_report` (checked for every spec before writing).
@@ -442,5 +445,22 @@ def write_report(specs: Sequence[str | ExperimentSpec], *, runs: str | Path, out
                         "pending": list(spec.missing_methods), "complete": st["complete"], "cells": st["cells"],
                         "ok_cells": st["ok_cells"], "missing_cells": st["incomplete_cells"],
                         "pending_cells": sum(r["status"] == "pending" for r in rep["rows"]), "runs": rep["runs"]})
+    written.extend(_copy_manifests(index.root, sorted({r for rep in reps for r in rep["runs"]}), out / "manifests"))
     written.append(atomic_write_json(out / "report.json", {"allow_mixed": allow_mixed, "specs": summary}))
+    return written
+
+
+def _copy_manifests(root: Path, used: Sequence[str], dest: Path) -> list[Path]:
+    """``dest/<run folder name>.json``: the manifest of each used run (``runs/<name>``
+    relative to ``root``), byte for byte; other ``*.json`` in ``dest`` are removed."""
+    written = []
+    names = set()
+    for rel in used:
+        src = root / rel / MANIFEST
+        names.add(f"{src.parent.name}.json")
+        written.append(atomic_write_bytes(dest / f"{src.parent.name}.json", src.read_bytes()))
+    if dest.is_dir():
+        for old in dest.glob("*.json"):
+            if old.name not in names:
+                old.unlink()
     return written
