@@ -328,12 +328,11 @@ def test_ph_drl_a_reached_subgoal_ends_the_low_levels_bootstrap():
                      reach_radius=radius)
         for _ in range(30):
             m.train_step()
-        n = len(m.buffer)
-        return m.buffer.terminated[:n], m.buffer.rewards[:n]
+        return m.buffer.terminated[:len(m.buffer)]
 
-    term_all, _ = run(1e3)  # every subgoal is reached by the first step
+    term_all = run(1e3)  # every subgoal is reached by the first step
     assert len(term_all) > 100 and np.all(term_all == 1.0)
-    term, _ = run(1e-3)  # none is: only the episode's terminations and vanished subgoals end a window
+    term = run(1e-3)  # none is: only the episode's terminations and vanished subgoals end a window
     assert len(term) > 100 and 0.0 < np.mean(term == 0.0)
 
 
