@@ -287,6 +287,17 @@ def test_episode_figures_from_a_tables_runs(reference_sweep) -> None:
     assert {"figure6", "figure7"} <= set(list_specs())
 
 
+@pytest.mark.parametrize("n", [1, 10, 15, 20, 27])
+def test_every_method_gets_its_own_colour(n) -> None:
+    # Table 1 draws 15 methods; matplotlib's default cycle repeats after ten
+    from cdhssrl.experiments.report import method_colours
+
+    names = [f"m{i}" for i in range(n)]
+    cols = method_colours(names)
+    assert list(cols) == names and len(set(cols.values())) == n
+    assert method_colours(names[::-1])[names[-1]] == cols[names[0]]  # set by position
+
+
 def test_rerun_skips_finished_runs(reference_sweep) -> None:
     tmp, spec, root, _ = reference_sweep
     before = {p: p.read_text() for p in (root / "runs").glob("*/run.json")}

@@ -23,7 +23,8 @@ from .._io import atomic_write_bytes, atomic_write_json
 from .spec import Cell, ExperimentSpec, cells, load_spec
 from .store import MANIFEST, commit_of, eval_metrics, read_manifest
 
-__all__ = ["SMOKE_LABEL", "MixedVersions", "RunIndex", "build_report", "table_status", "write_report"]
+__all__ = ["SMOKE_LABEL", "MixedVersions", "RunIndex", "build_report", "method_colours", "table_status",
+           "write_report"]
 
 #: The label every smoke-preset table and figure carries (caption, CSV column, figure title).
 SMOKE_LABEL = "smoke preset: values are not results"
@@ -270,6 +271,22 @@ def _mean_ci(r: dict[str, Any], k: str) -> tuple[float, float]:
     return float(v[0]), float(v[1]) if math.isfinite(v[1]) else 0.0
 
 
+def method_colours(methods: Sequence[str]) -> dict[str, tuple[float, float, float, float]]:
+    """One colour per method, distinct for up to 20 methods: matplotlib's ``tab10`` for up to
+    ten, ``tab20`` (its dark and light pairs) for more (Table 1 has fifteen); beyond twenty
+    the colours come from ``hsv`` at evenly spaced hues. The order of ``methods`` fixes them."""
+    from matplotlib import colormaps
+
+    n = len(methods)
+    if n <= 10:
+        cols = [colormaps["tab10"](i) for i in range(n)]
+    elif n <= 20:
+        cols = [colormaps["tab20"](i) for i in range(n)]
+    else:
+        cols = [colormaps["hsv"](i / n) for i in range(n)]
+    return dict(zip(methods, cols))
+
+
 def _episode_figure(rep: dict[str, Any], kind: str, note: str) -> Any:
     """Figures 6 and 7: one test episode (``figure.episode``, default 0) of the first seed
     of every method under ``figure.condition`` (default: the first), drawn by
@@ -325,8 +342,9 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
     rows = rep["rows"]
     # pending methods (not implemented yet) are not drawn as bars or lines; the note names them
     methods = [m for m in spec.methods if m not in spec.missing_methods]
+    colour = method_colours(methods)
     note = ("commit " + ", ".join(commit_of(v)[:10] for v in sorted(rep["versions"])) if rep["versions"]
-            else "no finished runs") + f" · preset {spec.preset} · seeds {len(spec.seeds)}"
+            else "no finished runs") + f" · preset {spec.preset} · seeds: {len(spec.seeds)}"
     if spec.preset == "smoke":
         note += f" · {SMOKE_LABEL}"
     if spec.missing_methods:
@@ -351,7 +369,8 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
                     ys.append(y)
                     es.append(e)
                 x = np.arange(len(benches)) + (j - (len(methods) - 1) / 2) * width
-                ax.bar(x, ys, width, yerr=es, label=meth, capsize=2)  # a missing cell (nan) draws no bar
+                # a missing cell (nan) draws no bar
+                ax.bar(x, ys, width, yerr=es, label=meth, capsize=2, color=colour[meth])
             ax.set_xticks(np.arange(len(benches)), benches, rotation=20, fontsize=8)
             ax.set_title(k)
         axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
@@ -371,7 +390,7 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
                 ys.append(y1 - y0)
                 es.append(math.hypot(e0, e1))
             x = np.arange(len(metrics)) + (j - (len(others) - 1) / 2) * width
-            ax.bar(x, ys, width, yerr=es, label=meth, capsize=2)
+            ax.bar(x, ys, width, yerr=es, label=meth, capsize=2, color=colour[meth])
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xticks(np.arange(len(metrics)), metrics)
         ax.set_ylabel(f"ablation − {base}")
@@ -388,7 +407,7 @@ def figure(rep: dict[str, Any], out_base: Path) -> list[Path]:
                     xs = list(range(len(pts)))
                     ys = [_mean_ci(r, k)[0] for r in pts]
                     es = [_mean_ci(r, k)[1] for r in pts]
-                    ax.errorbar(xs, ys, yerr=es, marker="o", capsize=2, label=meth)
+                    ax.errorbar(xs, ys, yerr=es, marker="o", capsize=2, label=meth, color=colour[meth])
                     ax.set_xticks(xs, [str(r["cell"].value) for r in pts], fontsize=8)
                 ax.set_xlabel(cond.label)
                 ax.set_title(k)
