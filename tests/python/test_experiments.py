@@ -287,6 +287,16 @@ def test_episode_figures_from_a_tables_runs(reference_sweep) -> None:
     assert {"figure6", "figure7"} <= set(list_specs())
 
 
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[2] / "benchmarks" / "specs").glob("*.yaml")),
+                         ids=lambda p: p.stem)
+def test_benchmark_specs_stay_valid(path) -> None:
+    # the probes docs/benchmarks.md cites must still load and expand into their runs
+    spec = load_spec(path)
+    plans = expand(spec, code_version="vA")
+    values = [v for c in spec.conditions for v in c.values]
+    assert spec.name == path.stem and len(plans) == len(values) * len(spec.seeds)
+
+
 @pytest.mark.parametrize("n", [1, 10, 15, 20, 27])
 def test_every_method_gets_its_own_colour(n) -> None:
     # Table 1 draws 15 methods; matplotlib's default cycle repeats after ten
