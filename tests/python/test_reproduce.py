@@ -125,6 +125,13 @@ def test_smoke_reproduce_writes_every_table_and_figure_labelled(smoke) -> None:
     assert {r["method"] for r in t1 if r["status"] == "ok"} == {"cdhssrl", "reference"} | (set(BASELINES) - missing)
     index = (rep / "index.md").read_text()
     assert LABEL in index
+    # the runs the tables use, from the manifests copied beside them
+    copies = [json.loads(p.read_text()) for p in (rep / "manifests").glob("*.json")]
+    used = next(ln for ln in index.splitlines() if ln.startswith("Runs used: "))
+    first, last = min(m["start"] for m in copies), max(m["end"] for m in copies)
+    wall = int(round(sum(m["wall_time"] for m in copies)))
+    assert used.startswith(f"Runs used: {len(copies)} (manifests/), run from {first} to {last}, "), used
+    assert f"{wall // 3600}:{wall % 3600 // 60:02d}:{wall % 60:02d} of run time" in used, used
     line = next(ln for ln in index.splitlines() if ln.startswith("| table1 |"))
     assert "failed" not in line
     if missing:

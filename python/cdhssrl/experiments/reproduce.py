@@ -232,6 +232,22 @@ def _status_line(name: str, st: dict[str, Any]) -> str:
     return txt
 
 
+def runs_summary(report_dir: Path) -> str | None:
+    """One line on the runs a report uses, from its ``manifests/`` copies: how many, the
+    first start and last end (UTC), their summed wall time and the hosts; ``None`` without
+    manifests. Unlike the sweep line it covers every part of a sweep run in parts."""
+    ms = [m for m in (read_json(p) for p in sorted((report_dir / "manifests").glob("*.json"))) if m]
+    if not ms:
+        return None
+    starts = sorted(str(m["start"]) for m in ms if m.get("start"))
+    ends = sorted(str(m["end"]) for m in ms if m.get("end"))
+    wall = sum(float(m.get("wall_time") or 0.0) for m in ms)
+    hosts = sorted({str(m["host"]) for m in ms if m.get("host")})
+    span = f" from {starts[0]} to {ends[-1]}" if starts and ends else ""
+    return (f"Runs used: {len(ms)} (manifests/), run{span}, {_fmt_s(wall)} of run time in all "
+            f"(the sum of their wall times), on {', '.join(hosts) or 'an unrecorded host'}.")
+
+
 def write_index(report_dir: Path, *, preset: str, code_version: str, sweep: SweepResult | None) -> Path:
     """``index.md``: per table and figure its status and files (from ``report.json``)."""
     rep = read_json(report_dir / "report.json") or {"specs": []}
@@ -243,6 +259,9 @@ def write_index(report_dir: Path, *, preset: str, code_version: str, sweep: Swee
     if sweep is not None:
         lines += [f"Sweep: {sweep.total} runs; {len(sweep.skipped)} already done, {len(sweep.done)} done now, "
                   f"{len(sweep.failed)} failed, {len(sweep.busy)} busy, {len(sweep.left)} left for a later part.", ""]
+    used = runs_summary(report_dir)
+    if used is not None:
+        lines += [used, ""]
     lines += ["| spec | title | status | files |", "|---|---|---|---|"]
     for s in rep["specs"]:
         files = [f"[{ext}]({s['spec']}.{ext})" for ext in ("md", "csv", "tex")]
