@@ -106,10 +106,11 @@ def relabel_segment(obs: np.ndarray, actions: np.ndarray, env_rewards: np.ndarra
     subgoal_cond(to_body(poses[u], g'))`` and ``pos_after_u = to_body(poses[u + 1], g')``,
     ``next_obs[e]``, ``terminated[e]`` or ``g'`` reached at ``e`` (a reached goal ends the
     low level's option, as a reached subgoal does in :meth:`PHDRL.observe`),
-    ``next_cond = subgoal_cond(to_body(poses[e + 1], g'))`` and the discount ``gamma^(e - t + 1)``. Returns these (``obs``, ``actions``,
-    ``rewards``, ``next_obs``, ``terminated``, ``cond``, ``next_cond``, ``discount``) and
-    ``goals (k L, 2)`` (world), ``source`` (``t``), ``goal_index`` (``t'``), ``last``
-    (``e``), rows ordered ``t = 0, 0, ..., 1, 1, ...``.
+    ``next_cond = subgoal_cond(to_body(poses[e + 1], g'))`` and the discount
+    ``gamma^(e - t + 1)``. Returns these (``obs``, ``actions``, ``rewards``, ``next_obs``,
+    ``terminated``, ``cond``, ``next_cond``, ``discount``) and ``goals (k L, 2)`` (world),
+    ``source`` (``t``), ``goal_index`` (``t'``), ``last`` (``e``), rows ordered
+    ``t = 0, 0, ..., 1, 1, ...``.
     """
     L = len(actions)
     poses = np.asarray(poses, dtype=np.float64)

@@ -278,13 +278,10 @@ def method_colours(methods: Sequence[str]) -> dict[str, tuple[float, float, floa
     from matplotlib import colormaps
 
     n = len(methods)
-    if n <= 10:
-        cols = [colormaps["tab10"](i) for i in range(n)]
-    elif n <= 20:
-        cols = [colormaps["tab20"](i) for i in range(n)]
-    else:
-        cols = [colormaps["hsv"](i / n) for i in range(n)]
-    return dict(zip(methods, cols))
+    if n > 20:
+        return {m: colormaps["hsv"](i / n) for i, m in enumerate(methods)}
+    cmap = colormaps["tab10" if n <= 10 else "tab20"]
+    return {m: cmap(i) for i, m in enumerate(methods)}
 
 
 def _episode_figure(rep: dict[str, Any], kind: str, note: str) -> Any:
